@@ -1,0 +1,3 @@
+"""railflex: dynamic error of elastic robot arms on linear rails."""
+
+__version__ = "0.1.0"

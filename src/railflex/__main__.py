@@ -1,0 +1,5 @@
+"""``python -m railflex``."""
+
+from railflex.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,49 @@
+"""The ``railflex`` command line: one module per subcommand, each with ``add_parser``/``run``.
+
+Every error railflex raises on purpose becomes one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from types import ModuleType
+
+from railflex import __version__
+from railflex.exceptions import RailflexError
+
+
+def _commands() -> list[ModuleType]:
+    from railflex.cli import fk, info
+
+    return [info, fk]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="railflex",
+        description="Dynamic error of elastic robot arms on linear rails.",
+    )
+    parser.add_argument("--version", action="version", version=f"railflex {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module in _commands():
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code (0 ok, 2 bad input)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except RailflexError as exc:
+        print(f"railflex {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # e.g. `railflex info --json | head`
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:
+        print(f"railflex {args.command}: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,158 @@
+"""Checks of a URDF file that name the problem, before Pinocchio sees it.
+
+Pinocchio reports most broken files only as "does not contain a valid URDF model" and accepts
+a zero joint axis, a negative mass or inverted limits without complaint; these checks say what
+is wrong and where.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+from railflex.exceptions import RobotLoadError
+
+SUPPORTED_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
+
+
+def _floats(text: str | None, n: int, what: str) -> list[float]:
+    try:
+        values = [float(t) for t in (text or "").split()]
+    except ValueError:
+        raise RobotLoadError(f"{what}: {text!r} is not {n} numbers") from None
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise RobotLoadError(f"{what}: {text!r} is not {n} finite numbers")
+    return values
+
+
+def resolve_mesh(filename: str, urdf_dir: Path, package_dirs: list[Path]) -> Path | None:
+    """Path of a mesh given as ``package://pkg/rel``, ``file://abs`` or a relative path."""
+    if filename.startswith("package://"):
+        rest = filename[len("package://"):]
+        for base in package_dirs:
+            candidate = base / rest
+            if candidate.is_file():
+                return candidate
+        return None
+    if filename.startswith("file://"):
+        filename = filename[len("file://"):]
+    path = Path(filename)
+    if not path.is_absolute():
+        path = urdf_dir / path
+    return path if path.is_file() else None
+
+
+def check_urdf(path: Path, package_dirs: list[Path], check_meshes: bool = True) -> ET.Element:
+    """Parse and check a URDF file; return its root element.
+
+    Raises:
+        RobotLoadError: the file is missing or unreadable, is not XML, is not a URDF robot, its
+            link tree is broken, a joint type is not supported, a value is invalid or a mesh
+            cannot be found.
+    """
+    if not path.exists():
+        raise RobotLoadError(f"URDF file not found: {path}")
+    if not path.is_file():
+        raise RobotLoadError(f"not a file: {path}")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise RobotLoadError(f"malformed XML in {path}: {exc}") from exc
+    except OSError as exc:
+        raise RobotLoadError(f"cannot read {path}: {exc}") from exc
+    if root.tag != "robot":
+        raise RobotLoadError(f"{path} is not a URDF: its root element is <{root.tag}>, not <robot>")
+    if not root.get("name"):
+        raise RobotLoadError(f"{path}: the <robot> element has no name attribute; add one")
+
+    links = {}
+    for link in root.findall("link"):
+        name = link.get("name")
+        if not name:
+            raise RobotLoadError(f"{path}: a <link> has no name")
+        if name in links:
+            raise RobotLoadError(f"{path}: link {name!r} is defined twice")
+        links[name] = link
+    if not links:
+        raise RobotLoadError(f"{path}: the robot has no <link>")
+
+    parent_of: dict[str, str] = {}
+    joint_names = set()
+    for joint in root.findall("joint"):
+        name = joint.get("name") or "?"
+        if name in joint_names:
+            raise RobotLoadError(f"{path}: joint {name!r} is defined twice")
+        joint_names.add(name)
+        kind = joint.get("type")
+        if kind not in SUPPORTED_JOINT_TYPES:
+            raise RobotLoadError(
+                f"{path}: joint {name!r} has unsupported type {kind!r}; railflex supports "
+                f"{', '.join(SUPPORTED_JOINT_TYPES)}"
+            )
+        parent_el, child_el = joint.find("parent"), joint.find("child")
+        parent = parent_el.get("link") if parent_el is not None else None
+        child = child_el.get("link") if child_el is not None else None
+        if parent not in links:
+            raise RobotLoadError(f"{path}: joint {name!r} has unknown parent link {parent!r}")
+        if child not in links:
+            raise RobotLoadError(f"{path}: joint {name!r} has unknown child link {child!r}")
+        if child in parent_of:
+            raise RobotLoadError(
+                f"{path}: link {child!r} has two parent joints (the second is {name!r}); "
+                "a URDF must be a tree"
+            )
+        parent_of[child] = parent
+        origin = joint.find("origin")
+        if origin is not None:
+            _floats(origin.get("xyz", "0 0 0"), 3, f"{path}: joint {name!r} origin xyz")
+            _floats(origin.get("rpy", "0 0 0"), 3, f"{path}: joint {name!r} origin rpy")
+        if kind in ("revolute", "continuous", "prismatic"):
+            axis_el = joint.find("axis")
+            axis = _floats(axis_el.get("xyz") if axis_el is not None else "1 0 0", 3,
+                           f"{path}: joint {name!r} axis")
+            if math.hypot(*axis) < 1e-12:
+                raise RobotLoadError(f"{path}: joint {name!r} has a zero axis; give a unit vector")
+        limit = joint.find("limit")
+        if kind in ("revolute", "prismatic"):
+            if limit is None:
+                raise RobotLoadError(f"{path}: {kind} joint {name!r} has no <limit>; add one")
+            lower = float(limit.get("lower", "0"))
+            upper = float(limit.get("upper", "0"))
+            if lower > upper:
+                raise RobotLoadError(
+                    f"{path}: joint {name!r} has inverted limits (lower {lower} > upper {upper})"
+                )
+
+    roots = [name for name in links if name not in parent_of]
+    if len(roots) != 1:
+        raise RobotLoadError(
+            f"{path}: the link tree has {len(roots)} roots ({', '.join(roots) or 'none'}); "
+            "a URDF must have exactly one link without a parent joint"
+        )
+    for name in links:  # every link reaches the root without a cycle
+        seen = {name}
+        node = name
+        while node in parent_of:
+            node = parent_of[node]
+            if node in seen:
+                raise RobotLoadError(f"{path}: the joints form a cycle through link {node!r}")
+            seen.add(node)
+
+    for name, link in links.items():
+        inertial = link.find("inertial")
+        if inertial is not None:
+            mass_el = inertial.find("mass")
+            mass = float(mass_el.get("value", "0")) if mass_el is not None else 0.0
+            if not math.isfinite(mass) or mass < 0:
+                raise RobotLoadError(f"{path}: link {name!r} has an invalid mass {mass} kg")
+        if check_meshes:
+            for mesh in link.iter("mesh"):
+                filename = mesh.get("filename", "")
+                if resolve_mesh(filename, path.parent, package_dirs) is None:
+                    searched = ", ".join(str(d) for d in package_dirs) or "no package folder"
+                    raise RobotLoadError(
+                        f"{path}: mesh {filename!r} of link {name!r} not found "
+                        f"(package folders searched: {searched}); pass package_dirs or fix the path"
+                    )
+    return root
