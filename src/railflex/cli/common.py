@@ -91,3 +91,67 @@ def _to_builtin(obj: Any) -> Any:
     if isinstance(obj, np.generic):
         return obj.item()
     raise TypeError(f"not JSON-serialisable: {type(obj).__name__}")
+
+
+def add_compliance_arguments(parser: argparse.ArgumentParser, default_method: str = "modal") -> None:
+    """--compliance, --method, --radius, --initial-tip, --initial-angle."""
+    parser.add_argument(
+        "--compliance", metavar="paper|physical|auto|FILE.toml",
+        help="compliance elements: a bundled preset of the rail arm (paper, physical), auto "
+             "(one bending element per link, for any URDF) or a TOML file; default: paper with "
+             "--method paper, physical otherwise on the rail arm, auto on other robots",
+    )
+    parser.add_argument("--method", choices=("paper", "modal", "static"), default=default_method,
+                        help=f"paper (eqs. 12-16 literally), modal (M(q) eigenproblem) or static "
+                             f"(gravity and --load); default {default_method}")
+    parser.add_argument("--radius", type=float, metavar="M",
+                        help="section radius [m] of the automatic elements (--compliance auto)")
+    parser.add_argument("--initial-tip", metavar="MM,MM_PER_S",
+                        help="initial tip displacement [mm] and velocity [mm/s] of every element "
+                             "(default 0.1,5 as in the paper)")
+    parser.add_argument("--initial-angle", metavar="RAD,RAD_PER_S",
+                        help="initial deviation [rad] and rate [rad/s] of every element, instead "
+                             "of --initial-tip")
+
+
+def elastic_from_args(args: argparse.Namespace, robot: Robot) -> Any:
+    """The :class:`~railflex.compliance.ElasticModel` the options ask for."""
+    from railflex.compliance import ElasticModel, InitialConditions, auto_spec, load_spec_file, preset
+
+    choice = args.compliance
+    bundled = robot.name in ("rail_arm", "rail_arm_paper") and robot.rail is None
+    if choice is None:
+        choice = ("paper" if args.method == "paper" else "physical") if bundled else "auto"
+    if choice in ("paper", "physical"):
+        if not bundled:
+            raise RailflexError(
+                f"the {choice!r} preset describes the bundled rail arm, not {robot.name}; "
+                "use --compliance auto or a TOML file"
+            )
+        spec = preset(choice)
+    elif choice == "auto":
+        collision = robot.collision_model if args.radius is None else None
+        spec = auto_spec(robot.model, robot.tool_frame, radius_m=args.radius,
+                         collision_model=collision)
+    elif choice.endswith(".toml") or "/" in choice:
+        spec = load_spec_file(choice)
+    else:
+        raise RailflexError(
+            f"--compliance {choice!r} is not paper, physical, auto or a .toml file"
+        )
+    if args.radius is not None and choice != "auto":
+        raise RailflexError("--radius applies to --compliance auto only")
+    if args.initial_tip is not None and args.initial_angle is not None:
+        raise RailflexError("give --initial-tip or --initial-angle, not both")
+    if args.initial_tip is not None:
+        values = parse_floats(args.initial_tip, "--initial-tip")
+        if values.size != 2 or np.any(values < 0):
+            raise RailflexError("--initial-tip takes two numbers >= 0: MM,MM_PER_S")
+        spec = spec.with_initial(InitialConditions(values[0] * 1e-3, values[1] * 1e-3))
+    if args.initial_angle is not None:
+        values = parse_floats(args.initial_angle, "--initial-angle")
+        if values.size != 2 or np.any(values < 0):
+            raise RailflexError("--initial-angle takes two numbers >= 0: RAD,RAD_PER_S")
+        spec = spec.with_initial(InitialConditions(None, None, float(values[0]),
+                                                   float(values[1])))
+    return ElasticModel(robot, spec)

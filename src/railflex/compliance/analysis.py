@@ -1,0 +1,237 @@
+"""The three methods (paper, modal, static) and the tool's dynamic error at one configuration.
+
+``analyze(elastic, positions, method)`` returns an :class:`Analysis` with the elements' data,
+the frequencies, the deviations dtheta [rad] and the tool error: deflected pose minus nominal
+pose, position [m] and orientation (log3) [rad], plus the first-order error J_e dtheta.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from railflex.compliance.elastic_model import ElasticModel
+from railflex.compliance.modal import (
+    ModalSolution,
+    paper_frequencies,
+    paper_max_deviation,
+    response_bound,
+    solve_modes,
+)
+from railflex.exceptions import RailflexError
+
+METHODS = ("paper", "modal", "static")
+
+
+@dataclass(frozen=True)
+class ToolError:
+    """Deflected tool pose minus nominal tool pose.
+
+    Attributes:
+        position_m: e = p(q + dtheta) - p(q), shape (3,) [m], world axes.
+        rotation_rad: log3(R(q)^T R(q + dtheta)), shape (3,) [rad], tool axes.
+        first_order_m: J_e(q) dtheta (linear rows), shape (3,) [m].
+        first_order_rotation_rad: J_e(q) dtheta (angular rows), shape (3,) [rad], world axes.
+    """
+
+    position_m: np.ndarray
+    rotation_rad: np.ndarray
+    first_order_m: np.ndarray
+    first_order_rotation_rad: np.ndarray
+
+    @property
+    def norm_m(self) -> float:
+        return float(np.linalg.norm(self.position_m))
+
+
+def tool_error(elastic: ElasticModel, q: np.ndarray, dtheta: np.ndarray) -> ToolError:
+    """Error of the tool when the deviations ``dtheta`` (n_e,) [rad] are injected at ``q``."""
+    nominal = elastic.tool_pose(q)
+    deflected = elastic.tool_pose(q, dtheta)
+    jac = elastic.elastic_jacobian(q)
+    linear = jac @ dtheta
+    return ToolError(
+        position_m=deflected.translation - nominal.translation,
+        rotation_rad=pin.log3(nominal.rotation.T @ deflected.rotation),
+        first_order_m=linear[:3],
+        first_order_rotation_rad=linear[3:],
+    )
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Result of one method at one configuration (SI units throughout).
+
+    Attributes:
+        method: ``paper``, ``modal`` or ``static``.
+        positions: Joint positions (nv,) [rad or m].
+        inertia_kg_m2: The inertia used per element, shape (n_e,): J_e given, or diag M(q).
+        mass_matrix: M used, shape (n_e, n_e) [kg m^2] (diag(J) or M(q)).
+        omega_rad_s: Natural frequencies, shape (n_e,) [rad/s]: per element for ``paper``,
+            per mode (ascending) otherwise.
+        modes: Mass-normalised mode shapes (n_e, n_e), None for ``paper``.
+        dtheta0_rad, rate0_rad_s: Initial conditions (n_e,).
+        dtheta_rad: The deviations injected (n_e,) [rad]: eq. 16 (paper), the rigorous bound
+            (modal, sign of dtheta0) or the static deflection.
+        error: The tool error for dtheta_rad.
+        error_bound_m: First-order bound on |e(t)| over the free response (modal), else None.
+        compliance_m_per_n: Cartesian compliance J K^-1 J^T, (6, 6) (static), else None.
+    """
+
+    method: str
+    positions: np.ndarray
+    elastic: ElasticModel = field(repr=False)
+    inertia_kg_m2: np.ndarray
+    mass_matrix: np.ndarray
+    omega_rad_s: np.ndarray
+    modes: np.ndarray | None
+    dtheta0_rad: np.ndarray
+    rate0_rad_s: np.ndarray
+    dtheta_rad: np.ndarray
+    error: ToolError
+    error_bound_m: float | None = None
+    compliance_m_per_n: np.ndarray | None = None
+    load_n: np.ndarray | None = None
+
+    @property
+    def frequency_hz(self) -> np.ndarray:
+        return self.omega_rad_s / (2 * np.pi)
+
+    def dominant_element(self) -> str:
+        """The element whose deviation moves the tool most: argmax |J_e column * dtheta_e|."""
+        jac = self.elastic.elastic_jacobian(self.elastic.robot.q_from_positions(self.positions))
+        contribution = np.linalg.norm(jac[:3] * self.dtheta_rad, axis=0)
+        return self.elastic.spec.names[int(np.argmax(contribution))]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Machine-readable result; keys carry their units."""
+        spec = self.elastic.spec
+        elements = [
+            {
+                "name": e.name, "joint": e.joint, "kind": e.kind, "motion": e.motion,
+                "axis": list(e.axis), "length_m": e.length_m,
+                "stiffness_n_per_m": e.stiffness_n_per_m,
+                "torsional_stiffness_nm_per_rad": e.torsional_stiffness_nm_per_rad,
+                "inertia_kg_m2": float(self.inertia_kg_m2[i]),
+                "inertia_source": "given" if spec.has_given_inertia else "model",
+                "dtheta0_rad": float(self.dtheta0_rad[i]),
+                "dthetadot0_rad_s": float(self.rate0_rad_s[i]),
+                "dtheta_max_rad": float(self.dtheta_rad[i]),
+            }
+            for i, e in enumerate(spec.elements)
+        ]
+        out: dict[str, Any] = {
+            "method": self.method,
+            "robot": self.elastic.robot.name,
+            "compliance": spec.name,
+            "joint_names": self.elastic.robot.joint_names,
+            "q": self.positions.tolist(),
+            "tool_frame": self.elastic.robot.tool_frame,
+            "elements": elements,
+            "omega_rad_s": self.omega_rad_s.tolist(),
+            "frequency_hz": self.frequency_hz.tolist(),
+            "dtheta_max_rad": self.dtheta_rad.tolist(),
+            "tool_error_m": self.error.position_m.tolist(),
+            "tool_error_norm_m": self.error.norm_m,
+            "tool_rotation_error_rad": self.error.rotation_rad.tolist(),
+            "tool_error_first_order_m": self.error.first_order_m.tolist(),
+            "dominant_element": self.dominant_element(),
+        }
+        if self.modes is not None:
+            out["mode_shapes"] = self.modes.tolist()
+        if self.error_bound_m is not None:
+            out["tool_error_bound_m"] = self.error_bound_m
+        if self.compliance_m_per_n is not None:
+            out["cartesian_compliance"] = self.compliance_m_per_n.tolist()
+            out["load_n"] = None if self.load_n is None else self.load_n.tolist()
+        return out
+
+
+def inertia_and_mass(elastic: ElasticModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(J per element (n_e,), M (n_e, n_e)): diag of the given J_e, or M(q) from the model."""
+    given = elastic.spec.given_inertia_kg_m2
+    if given is not None:
+        return given, np.diag(given)
+    mass = elastic.mass_matrix(q)
+    return np.diag(mass).copy(), mass
+
+
+def analyze(
+    elastic: ElasticModel,
+    positions: np.ndarray | None = None,
+    method: str = "modal",
+    load_n: np.ndarray | None = None,
+) -> Analysis:
+    """Run one method at joint positions ``positions`` (nv,) [rad or m] (default: home).
+
+    Args:
+        elastic: The robot with its compliance elements.
+        positions: Joint positions, shape (nv,).
+        method: ``paper`` (eqs. 12, 13, 16 literally, J from the spec or diag M(q)), ``modal``
+            (K phi = omega^2 M phi, the rigorous bound) or ``static`` (gravity and ``load_n``).
+        load_n: Force on the tool [N], world axes, shape (3,) (static only; default zero).
+    """
+    if method not in METHODS:
+        raise RailflexError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    robot = elastic.robot
+    positions = robot.home_positions() if positions is None else np.asarray(positions, float)
+    q = robot.q_from_positions(positions)
+    spec = elastic.spec
+    kappa = spec.torsional_stiffness
+    dtheta0, rate0 = spec.initial.vectors(spec.lengths_m)
+    inertia, mass = inertia_and_mass(elastic, q)
+    modes = None
+    bound = None
+    compliance = None
+    load = None
+    if method == "paper":
+        omega = paper_frequencies(kappa, inertia)
+        dtheta = paper_max_deviation(omega, dtheta0, rate0)
+    elif method == "modal":
+        solution = solve_modes(kappa, mass)
+        omega, modes = solution.omega_rad_s, solution.modes
+        sign = np.where(dtheta0 < 0, -1.0, 1.0)
+        dtheta = sign * response_bound(solution, mass, dtheta0, rate0)
+        bound = tool_error_bound(elastic, q, solution, mass, dtheta0, rate0)
+    else:
+        load = np.zeros(3) if load_n is None else np.asarray(load_n, dtype=float)
+        dtheta, compliance = static_deflection(elastic, q, load)
+        omega = solve_modes(kappa, mass).omega_rad_s
+    return Analysis(
+        method=method, positions=positions, elastic=elastic, inertia_kg_m2=inertia,
+        mass_matrix=mass, omega_rad_s=omega, modes=modes, dtheta0_rad=dtheta0,
+        rate0_rad_s=rate0, dtheta_rad=dtheta, error=tool_error(elastic, q, dtheta),
+        error_bound_m=bound, compliance_m_per_n=compliance, load_n=load,
+    )
+
+
+def tool_error_bound(
+    elastic: ElasticModel, q: np.ndarray, solution: ModalSolution, mass: np.ndarray,
+    dtheta0: np.ndarray, rate0: np.ndarray,
+) -> float:
+    """First-order bound of the tool position error over the free response [m]:
+    |e(t)| <= sum_n |J_pos phi_n| sqrt(a_n^2 + b_n^2)."""
+    from railflex.compliance.modal import modal_coordinates
+
+    a, b = modal_coordinates(solution, mass, dtheta0, rate0)
+    jac = elastic.elastic_jacobian(q)[:3]
+    return float(np.sum(np.linalg.norm(jac @ solution.modes, axis=0) * np.hypot(a, b)))
+
+
+def static_deflection(
+    elastic: ElasticModel, q: np.ndarray, load_n: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """dtheta = K^-1 (g_e(q) + J_e^T F) [rad] and the Cartesian compliance J K^-1 J^T (6, 6).
+
+    g_e is the generalised force of gravity on the elastic coordinates and F the force on the
+    tool [N] (world axes); the compliance maps a tool wrench [N, N m] to a twist [m, rad].
+    """
+    kappa = elastic.spec.torsional_stiffness
+    jac = elastic.elastic_jacobian(q)
+    force = elastic.gravity_force(q) + jac[:3].T @ load_n
+    dtheta = force / kappa
+    compliance = (jac / kappa) @ jac.T
+    return dtheta, compliance

@@ -1,0 +1,210 @@
+"""The robot augmented with the virtual joints of its compliance elements (VJM, spec section 2).
+
+:class:`ElasticModel` holds a second Pinocchio model in which each element is a joint (revolute or
+prismatic) inserted right after the joint it names, carrying that joint's link and everything
+outboard. Its configuration embeds the actuated joints ``q`` (nq,) and the elastic deviations
+``dtheta`` (n_e,) [rad, angle units: a prismatic element's elongation is L_e dtheta_e].
+At dtheta = 0 its kinematics are those of the rigid robot.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from railflex.compliance.element import ComplianceElement
+from railflex.compliance.spec import ComplianceSpec
+from railflex.exceptions import SingularMassMatrixError
+from railflex.robot import Robot
+
+_AXES = {(1.0, 0.0, 0.0): "X", (0.0, 1.0, 0.0): "Y", (0.0, 0.0, 1.0): "Z"}
+
+
+def _virtual_joint_model(element: ComplianceElement) -> pin.JointModel:
+    letter = _AXES.get(tuple(float(a) for a in element.axis))
+    if element.motion == "revolute":
+        if letter:
+            return getattr(pin, f"JointModelR{letter}")()
+        return pin.JointModelRevoluteUnaligned(np.array(element.axis))
+    if letter:
+        return getattr(pin, f"JointModelP{letter}")()
+    return pin.JointModelPrismaticUnaligned(np.array(element.axis))
+
+
+class ElasticModel:
+    """A robot with its compliance elements as virtual joints.
+
+    Attributes:
+        robot: The rigid robot.
+        spec: The compliance specification.
+        model: Augmented Pinocchio model (nq + n_e configuration coordinates).
+        q_index: Positions of the rigid coordinates in the augmented q, shape (nq,).
+        v_index: Positions of the rigid velocities in the augmented v, shape (nv,).
+        elastic_index: Positions of the virtual joints in the augmented q and v, shape (n_e,)
+            (each virtual joint has nq = nv = 1).
+        scale: Virtual-joint coordinate per unit dtheta, shape (n_e,): 1 or L_e [m/rad].
+    """
+
+    def __init__(self, robot: Robot, spec: ComplianceSpec):
+        spec.check_against(robot.model)
+        self.robot = robot
+        self.spec = spec
+        self.model, self._joint_map, self._tail, self._frame_map = self._augment(robot.model, spec)
+        self.data = self.model.createData()
+        rigid = robot.model
+        self.q_index = np.concatenate([
+            np.arange(self.model.idx_qs[self._joint_map[j]],
+                      self.model.idx_qs[self._joint_map[j]] + rigid.nqs[j])
+            for j in range(1, rigid.njoints)]).astype(int)
+        self.v_index = np.concatenate([
+            np.arange(self.model.idx_vs[self._joint_map[j]],
+                      self.model.idx_vs[self._joint_map[j]] + rigid.nvs[j])
+            for j in range(1, rigid.njoints)]).astype(int)
+        self.elastic_joint_ids = [int(self.model.getJointId(self.virtual_joint_name(e)))
+                                  for e in spec.elements]
+        self.elastic_index = np.array([self.model.idx_vs[j] for j in self.elastic_joint_ids])
+        self.elastic_q_index = np.array([self.model.idx_qs[j] for j in self.elastic_joint_ids])
+        self.scale = np.array([e.coordinate_scale for e in spec.elements])
+        self.tool_frame_id = int(self.model.getFrameId(robot.tool_frame))
+        self._visual: pin.GeometryModel | None = None
+
+    @staticmethod
+    def virtual_joint_name(element: ComplianceElement) -> str:
+        return f"{element.name}__elastic"
+
+    @property
+    def n_elements(self) -> int:
+        return len(self.spec.elements)
+
+    @classmethod
+    def _augment(cls, rigid: pin.Model, spec: ComplianceSpec
+                 ) -> tuple[pin.Model, dict[int, int], dict[int, int], dict[int, int]]:
+        """Augmented model, rigid -> augmented joint ids, rigid joint -> the augmented joint that
+        carries its link (the last virtual joint after it), rigid -> augmented frame ids."""
+        model = pin.Model()
+        model.name = f"{rigid.name}+elastic"
+        model.gravity = rigid.gravity
+        tail = {0: 0}  # rigid joint -> augmented joint that carries its link
+        joint_map = {0: 0}
+        for j in range(1, rigid.njoints):
+            iq, nq = rigid.idx_qs[j], rigid.nqs[j]
+            iv, nv = rigid.idx_vs[j], rigid.nvs[j]
+            jid = model.addJoint(
+                tail[rigid.parents[j]], rigid.joints[j], rigid.jointPlacements[j], rigid.names[j],
+                rigid.effortLimit[iv:iv + nv], rigid.velocityLimit[iv:iv + nv],
+                rigid.lowerPositionLimit[iq:iq + nq], rigid.upperPositionLimit[iq:iq + nq],
+            )
+            joint_map[j] = jid
+            current = jid
+            for element in spec.elements:
+                if element.joint != rigid.names[j]:
+                    continue
+                bound = np.pi if element.motion == "revolute" else element.length_m
+                current = model.addJoint(
+                    current, _virtual_joint_model(element), pin.SE3.Identity(),
+                    cls.virtual_joint_name(element), np.array([1e9]), np.array([1e9]),
+                    np.array([-bound]), np.array([bound]),
+                )
+            tail[j] = current
+            model.appendBodyToJoint(current, rigid.inertias[j], pin.SE3.Identity())
+        frame_map = {0: 0}
+        for i in range(1, rigid.nframes):
+            frame = rigid.frames[i]
+            new = pin.Frame(frame.name, tail[frame.parentJoint],
+                            frame_map.get(frame.parentFrame, 0), frame.placement, frame.type,
+                            frame.inertia)
+            frame_map[i] = model.addFrame(new, False)
+        return model, joint_map, tail, frame_map
+
+    # -- configurations -------------------------------------------------------------------
+    def embed(self, q: np.ndarray, dtheta: np.ndarray | None = None) -> np.ndarray:
+        """Augmented configuration from rigid ``q`` (nq,) and deviations ``dtheta`` (n_e,)."""
+        q_aug = pin.neutral(self.model)
+        q_aug[self.q_index] = q
+        if dtheta is not None:
+            q_aug[self.elastic_q_index] = self.scale * np.asarray(dtheta, dtype=float)
+        return q_aug
+
+    # -- kinematics -----------------------------------------------------------------------
+    def tool_pose(self, q: np.ndarray, dtheta: np.ndarray | None = None) -> pin.SE3:
+        """Tool pose with the deviations injected (a copy)."""
+        pin.framesForwardKinematics(self.model, self.data, self.embed(q, dtheta))
+        return self.data.oMf[self.tool_frame_id].copy()
+
+    def elastic_jacobian(self, q: np.ndarray, dtheta: np.ndarray | None = None) -> np.ndarray:
+        """Tool Jacobian w.r.t. dtheta (LOCAL_WORLD_ALIGNED), shape (6, n_e) [m/rad; rad/rad]."""
+        jac = pin.computeFrameJacobian(self.model, self.data, self.embed(q, dtheta),
+                                       self.tool_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        return jac[:, self.elastic_index] * self.scale
+
+    # -- dynamics -------------------------------------------------------------------------
+    def mass_matrix(self, q: np.ndarray, check: bool = True) -> np.ndarray:
+        """M(q) of the elastic coordinates, actuated joints clamped: the CRBA block in angle
+        units, shape (n_e, n_e) [kg m^2]. Checked positive definite unless ``check`` is False.
+        """
+        q_aug = self.embed(q)
+        full = pin.crba(self.model, self.data, q_aug)
+        idx = self.elastic_index
+        mass = full[np.ix_(idx, idx)] * np.outer(self.scale, self.scale)
+        if check:
+            self.check_positive_definite(mass, q)
+        return mass
+
+    def gravity_force(self, q: np.ndarray) -> np.ndarray:
+        """Generalised force of gravity on the elastic coordinates, shape (n_e,) [N m per rad].
+
+        The sign is that of a force gravity exerts (minus Pinocchio's g(q), the torque that
+        holds the robot against gravity).
+        """
+        g = pin.computeGeneralizedGravity(self.model, self.data, self.embed(q))
+        return -g[self.elastic_index] * self.scale
+
+    def check_positive_definite(self, mass: np.ndarray, q: np.ndarray) -> None:
+        """Raise :class:`SingularMassMatrixError` saying why ``mass`` is not positive definite."""
+        eig = np.linalg.eigvalsh(mass)
+        if eig[0] > 1e-12 * max(eig[-1], 1e-300):
+            return
+        names = self.spec.names
+        diag = np.diag(mass)
+        for i, d in enumerate(diag):
+            if d <= 1e-12 * max(float(diag.max()), 1e-300):
+                raise SingularMassMatrixError(
+                    f"M(q) is singular: element {names[i]!r} carries no inertia (nothing with mass "
+                    f"is outboard of joint {self.spec.elements[i].joint!r}); remove the element or "
+                    "give inertia_kg_m2 for every element"
+                )
+        pin.computeJointJacobians(self.model, self.data, self.embed(q))
+        cols = self.data.J[:, self.elastic_index]
+        for a in range(len(names)):
+            for b in range(a + 1, len(names)):
+                pair = cols[:, [a, b]]
+                s = np.linalg.svd(pair, compute_uv=False)
+                if s[-1] <= 1e-9 * s[0]:
+                    raise SingularMassMatrixError(
+                        f"M(q) is singular: elements {names[a]!r} and {names[b]!r} act about the "
+                        "same axis (their virtual joints coincide), so their inertias cannot be "
+                        "told apart; give the paper's inertias (inertia_kg_m2 for every element) "
+                        "or use the 'physical' preset"
+                    )
+        raise SingularMassMatrixError(
+            f"M(q) is singular at q = {np.round(q, 6).tolist()} (smallest eigenvalue "
+            f"{eig[0]:.3g} kg m^2): the elastic axes are dependent in this configuration "
+            "(a singular configuration); choose another q"
+        )
+
+    # -- geometry for the viewer ----------------------------------------------------------
+    @property
+    def visual_model(self) -> pin.GeometryModel:
+        """The robot's visual geometry re-attached to the augmented model's joints."""
+        if self._visual is None:
+            self._visual = self.reattach(self.robot.visual_model)
+        return self._visual
+
+    def reattach(self, geometry: pin.GeometryModel) -> pin.GeometryModel:
+        out = pin.GeometryModel()
+        for obj in geometry.geometryObjects:
+            copy = pin.GeometryObject(obj)
+            copy.parentJoint = self._tail[obj.parentJoint]
+            copy.parentFrame = self._frame_map.get(obj.parentFrame, 0)
+            out.addGeometryObject(copy)
+        return out

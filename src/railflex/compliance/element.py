@@ -1,0 +1,148 @@
+"""One compliance element: an elastic link modelled as a virtual joint (spec section 2)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from railflex.exceptions import ComplianceSpecError
+from railflex.reference_arm import STEEL_DENSITY_KG_M3, STEEL_YOUNG_MODULUS_PA
+
+KINDS = ("bending", "tensile")
+MOTIONS = ("revolute", "prismatic")
+
+
+def check_positive(value: object, element: str, field_name: str, unit: str) -> float:
+    """A finite number > 0, or :class:`ComplianceSpecError` naming the element and field."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ComplianceSpecError(
+            f"element {element!r}: {field_name} must be a number [{unit}], got {value!r}"
+        )
+    x = float(value)
+    if not math.isfinite(x) or x <= 0:
+        raise ComplianceSpecError(
+            f"element {element!r}: {field_name} = {x!r} {unit} must be finite and > 0"
+        )
+    return x
+
+
+@dataclass(frozen=True)
+class ComplianceElement:
+    """An elastic element, injected as a virtual joint right after ``joint``.
+
+    Attributes:
+        name: Element name (``e1`` ... in the presets).
+        joint: Name of the model joint after which the virtual joint sits; the link that this
+            joint drives (and everything outboard) moves with the elastic deviation.
+        axis: Axis of the virtual joint in that joint's frame, shape (3,), unit.
+        motion: ``revolute`` (deviation dtheta [rad]) or ``prismatic`` (elongation L dtheta [m]).
+        kind: ``bending`` (k = 3EI/L^3) or ``tensile`` (k = EA/L).
+        length_m: Length L of the element [m].
+        radius_m: Radius of a circular section [m] (A = pi r^2, I = pi r^4 / 4), or None.
+        area_m2: Section area A [m^2] when no radius is given.
+        second_moment_m4: Second moment of area I [m^4] when no radius is given.
+        young_modulus_pa: E [Pa].
+        density_kg_m3: Density [kg/m^3].
+        stiffness_override_n_per_m: A stiffness given directly [N/m], or None.
+        inertia_kg_m2: The element's inertia J_e [kg m^2] (the paper's), or None to take it
+            from the model's mass matrix.
+    """
+
+    name: str
+    joint: str
+    axis: tuple[float, float, float]
+    motion: str
+    kind: str
+    length_m: float
+    radius_m: float | None = None
+    area_m2: float | None = None
+    second_moment_m4: float | None = None
+    young_modulus_pa: float = STEEL_YOUNG_MODULUS_PA
+    density_kg_m3: float = STEEL_DENSITY_KG_M3
+    stiffness_override_n_per_m: float | None = None
+    inertia_kg_m2: float | None = None
+    notes: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        n = self.name
+        if not isinstance(self.name, str) or not self.name:
+            raise ComplianceSpecError(f"an element has no name (got {self.name!r})")
+        if not isinstance(self.joint, str) or not self.joint:
+            raise ComplianceSpecError(f"element {n!r}: joint must be a joint name")
+        if self.kind not in KINDS:
+            raise ComplianceSpecError(
+                f"element {n!r}: kind {self.kind!r} is not one of {', '.join(KINDS)}"
+            )
+        if self.motion not in MOTIONS:
+            raise ComplianceSpecError(
+                f"element {n!r}: motion {self.motion!r} is not one of {', '.join(MOTIONS)}"
+            )
+        axis = np.asarray(self.axis, dtype=float)
+        if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-12:
+            raise ComplianceSpecError(
+                f"element {n!r}: axis must be three finite numbers, not all zero; got {self.axis!r}"
+            )
+        object.__setattr__(self, "axis", tuple(float(a) for a in axis / np.linalg.norm(axis)))
+        check_positive(self.length_m, n, "length_m", "m")
+        check_positive(self.young_modulus_pa, n, "young_modulus_pa", "Pa")
+        check_positive(self.density_kg_m3, n, "density_kg_m3", "kg/m^3")
+        for fname, unit in (("radius_m", "m"), ("area_m2", "m^2"), ("second_moment_m4", "m^4"),
+                            ("stiffness_override_n_per_m", "N/m"), ("inertia_kg_m2", "kg m^2")):
+            value = getattr(self, fname)
+            if value is not None:
+                check_positive(value, n, fname, unit)
+        if self.stiffness_override_n_per_m is None:
+            if self.radius_m is None and self.area_m2 is None:
+                raise ComplianceSpecError(
+                    f"element {n!r}: give radius_m, or area_m2 (and second_moment_m4 for "
+                    "bending), or stiffness_n_per_m"
+                )
+            if (self.radius_m is None and self.kind == "bending"
+                    and self.second_moment_m4 is None):
+                raise ComplianceSpecError(
+                    f"element {n!r}: a bending element without radius_m needs second_moment_m4"
+                )
+
+    @property
+    def section_area_m2(self) -> float:
+        """A [m^2]."""
+        if self.radius_m is not None:
+            return math.pi * self.radius_m**2
+        if self.area_m2 is None:
+            raise ComplianceSpecError(f"element {self.name!r} has no section (radius or area)")
+        return self.area_m2
+
+    @property
+    def section_second_moment_m4(self) -> float:
+        """I [m^4]."""
+        if self.radius_m is not None:
+            return math.pi * self.radius_m**4 / 4
+        if self.second_moment_m4 is None:
+            raise ComplianceSpecError(f"element {self.name!r} has no second moment of area")
+        return self.second_moment_m4
+
+    @property
+    def stiffness_n_per_m(self) -> float:
+        """Equivalent stiffness k [N/m]: 3EI/L^3 (bending) or EA/L (tensile), or the override."""
+        if self.stiffness_override_n_per_m is not None:
+            return self.stiffness_override_n_per_m
+        if self.kind == "bending":
+            return 3 * self.young_modulus_pa * self.section_second_moment_m4 / self.length_m**3
+        return self.young_modulus_pa * self.section_area_m2 / self.length_m
+
+    @property
+    def torsional_stiffness_nm_per_rad(self) -> float:
+        """kappa = k L^2 [N m/rad] (paper eq. 4: V = 1/2 k (L dtheta)^2)."""
+        return self.stiffness_n_per_m * self.length_m**2
+
+    @property
+    def coordinate_scale(self) -> float:
+        """Virtual-joint coordinate per unit dtheta: 1 (revolute) or L [m/rad] (prismatic)."""
+        return 1.0 if self.motion == "revolute" else self.length_m
+
+    @property
+    def mass_kg(self) -> float:
+        """Mass of a prismatic bar of this section and length [kg] (for mass budgets)."""
+        return self.density_kg_m3 * self.section_area_m2 * self.length_m
