@@ -19,8 +19,11 @@ URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true",
-                        help="compare the shipped files with the generated text, write nothing")
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help="compare the shipped files with the generated text, write nothing",
+    )
     parser.add_argument("--out", type=Path, default=URDF_DIR, help="output folder (default urdf/)")
     args = parser.parse_args(argv)
     stale = []
@@ -35,8 +38,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"wrote {path}")
     if stale:
         for path in stale:
-            print(f"{path} differs from what scripts/make_urdf.py generates; "
-                  "run `python scripts/make_urdf.py` and commit the result", file=sys.stderr)
+            print(
+                f"{path} differs from what scripts/make_urdf.py generates; "
+                "run `python scripts/make_urdf.py` and commit the result",
+                file=sys.stderr,
+            )
         return 1
     if args.check:
         print("bundled URDFs are up to date")

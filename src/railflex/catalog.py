@@ -39,20 +39,24 @@ CATALOG: dict[str, CatalogEntry] = {
     "ur3_gripper": CatalogEntry("ur_description/urdf/ur3_gripper.urdf"),
     "ur5_gripper": CatalogEntry("ur_description/urdf/ur5_gripper.urdf"),
     "panda": CatalogEntry(
-        "panda_description/urdf/panda.urdf", tool="panda_hand_tcp",
+        "panda_description/urdf/panda.urdf",
+        tool="panda_hand_tcp",
         locked_joints=("panda_finger_joint1", "panda_finger_joint2"),
     ),
-    "kinova": CatalogEntry("kinova_description/robots/kinova.urdf",
-                           tool="j2s6s200_end_effector"),
+    "kinova": CatalogEntry("kinova_description/robots/kinova.urdf", tool="j2s6s200_end_effector"),
     "xarm7": CatalogEntry("xarm_description/urdf/xarm7.urdf", tool="link_eef"),
-    "z1": CatalogEntry("z1_description/urdf/z1.urdf", tool="gripperStator",
-                       locked_joints=("jointGripper",)),
-    "so100": CatalogEntry("so_arm_description/urdf/so100.urdf", tool="gripper",
-                          locked_joints=("gripper",)),
-    "so101": CatalogEntry("so_arm_description/urdf/so101.urdf", tool="gripper_frame_link",
-                          locked_joints=("gripper",)),
-    "talos_left_arm": CatalogEntry("talos_data/robots/talos_left_arm.urdf",
-                                     locked_joints=("gripper_left_joint",)),
+    "z1": CatalogEntry(
+        "z1_description/urdf/z1.urdf", tool="gripperStator", locked_joints=("jointGripper",)
+    ),
+    "so100": CatalogEntry(
+        "so_arm_description/urdf/so100.urdf", tool="gripper", locked_joints=("gripper",)
+    ),
+    "so101": CatalogEntry(
+        "so_arm_description/urdf/so101.urdf", tool="gripper_frame_link", locked_joints=("gripper",)
+    ),
+    "talos_left_arm": CatalogEntry(
+        "talos_data/robots/talos_left_arm.urdf", locked_joints=("gripper_left_joint",)
+    ),
     "finger_edu": CatalogEntry("finger_edu_description/robots/finger_edu.urdf"),
     "double_pendulum": CatalogEntry("double_pendulum_description/urdf/double_pendulum.urdf"),
 }

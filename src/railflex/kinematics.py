@@ -6,10 +6,10 @@ origin in world axes [m/s per unit joint rate], rows 3..5 the angular velocity [
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pinocchio as pin
-
-from typing import TYPE_CHECKING
 
 from railflex.exceptions import ConfigurationError, FrameNotFound
 
@@ -71,7 +71,9 @@ def frame_poses(
     return positions, rotations
 
 
-def frame_jacobians(model: pin.Model, data: pin.Data, qs: np.ndarray, frame: str | int) -> np.ndarray:
+def frame_jacobians(
+    model: pin.Model, data: pin.Data, qs: np.ndarray, frame: str | int
+) -> np.ndarray:
     """Frame Jacobians in LOCAL_WORLD_ALIGNED for a batch ``qs`` (N, nq), shape (N, 6, nv)."""
     qs = np.asarray(qs, dtype=float)
     if qs.ndim != 2 or qs.shape[1] != model.nq:

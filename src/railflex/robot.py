@@ -178,8 +178,7 @@ class Robot:
         x = np.asarray(positions, dtype=float)
         if x.shape != (self.nv,):
             raise ConfigurationError(
-                f"expected {self.nv} joint positions ({', '.join(self.joint_names)}), "
-                f"got {x.size}"
+                f"expected {self.nv} joint positions ({', '.join(self.joint_names)}), got {x.size}"
             )
         if not np.all(np.isfinite(x)):
             raise ConfigurationError(f"joint positions must be finite numbers, got {x.tolist()}")
@@ -221,7 +220,7 @@ def _resolve_source(
         urdf, dirs = catalog_urdf_path(text)
         return _Source(text, urdf, dirs + extra, entry.locked_joints, entry.tool, rail)
     if text.endswith(".urdf") or path.exists() or "/" in text:
-        dirs = extra + [path.resolve().parent]
+        dirs = [*extra, path.resolve().parent]
         from railflex.resources import robot_data_share_dir
 
         share = robot_data_share_dir()
@@ -244,8 +243,9 @@ def _main_chain(model: pin.Model) -> list[int]:
     return chain[::-1]
 
 
-def _build(source: _Source, geometry: bool) -> tuple[pin.Model, pin.GeometryModel | None,
-                                                     pin.GeometryModel | None]:
+def _build(
+    source: _Source, geometry: bool
+) -> tuple[pin.Model, pin.GeometryModel | None, pin.GeometryModel | None]:
     path = source.urdf_path
     dirs = [str(d) for d in source.package_dirs]
     try:
@@ -298,8 +298,10 @@ def _rename_duplicate_frames(model: pin.Model) -> None:
     """
     names = [f.name for f in model.frames]
     for i, frame in enumerate(model.frames):
-        if names.count(frame.name) > 1 and frame.type in (pin.FrameType.JOINT,
-                                                          pin.FrameType.FIXED_JOINT):
+        if names.count(frame.name) > 1 and frame.type in (
+            pin.FrameType.JOINT,
+            pin.FrameType.FIXED_JOINT,
+        ):
             renamed = pin.Frame(frame)
             renamed.name = f"{frame.name}_joint"
             model.frames[i] = renamed
@@ -308,7 +310,9 @@ def _rename_duplicate_frames(model: pin.Model) -> None:
 
 
 def _mount_on_rail(
-    arm: pin.Model, visual: pin.GeometryModel | None, collision: pin.GeometryModel | None,
+    arm: pin.Model,
+    visual: pin.GeometryModel | None,
+    collision: pin.GeometryModel | None,
     rail: RailMount,
 ) -> tuple[pin.Model, pin.GeometryModel | None, pin.GeometryModel | None]:
     """Put ``arm`` on a prismatic joint ``rail`` along ``rail.axis`` (Pinocchio appendModel)."""
@@ -317,13 +321,22 @@ def _mount_on_rail(
     joint_model = {"x": pin.JointModelPX, "y": pin.JointModelPY, "z": pin.JointModelPZ}[rail.axis]()
     name = "rail" if not arm.existJointName("rail") else "rail_mount"
     lo, hi = rail.travel_m
-    jid = base.addJoint(0, joint_model, pin.SE3.Identity(), name,
-                        np.array([1000.0]), np.array([1.0]), np.array([lo]), np.array([hi]))
+    jid = base.addJoint(
+        0,
+        joint_model,
+        pin.SE3.Identity(),
+        name,
+        np.array([1000.0]),
+        np.array([1.0]),
+        np.array([lo]),
+        np.array([hi]),
+    )
     base.appendBodyToJoint(jid, pin.Inertia.Zero(), pin.SE3.Identity())
     joint_frame = base.addJointFrame(jid, 0)
     body = base.addBodyFrame("rail_carriage", jid, pin.SE3.Identity(), joint_frame)
-    frame = base.addFrame(pin.Frame("rail_mount_frame", jid, body, pin.SE3.Identity(),
-                                    pin.FrameType.OP_FRAME))
+    frame = base.addFrame(
+        pin.Frame("rail_mount_frame", jid, body, pin.SE3.Identity(), pin.FrameType.OP_FRAME)
+    )
     if visual is None or collision is None:
         return pin.appendModel(base, arm, frame, pin.SE3.Identity()), None, None
     results = []
@@ -332,9 +345,13 @@ def _mount_on_rail(
         if geom is visual:
             import coal
 
-            plate = pin.GeometryObject("rail_carriage_plate", jid, body,
-                                       pin.SE3(np.eye(3), np.array([0, 0, -0.01])),
-                                       coal.Box(0.14, 0.14, 0.02))
+            plate = pin.GeometryObject(
+                "rail_carriage_plate",
+                jid,
+                body,
+                pin.SE3(np.eye(3), np.array([0, 0, -0.01])),
+                coal.Box(0.14, 0.14, 0.02),
+            )
             plate.meshColor = np.array([0.25, 0.35, 0.55, 1.0])
             geom_base.addGeometryObject(plate)
         results.append(pin.appendModel(base, arm, geom_base, geom, frame, pin.SE3.Identity()))
@@ -345,8 +362,11 @@ def _mount_on_rail(
 def _default_tool(model: pin.Model) -> str:
     """The last frame of the serial chain, preferring a tool-like name."""
     last = max(range(1, model.njoints))
-    candidates = [i for i, f in enumerate(model.frames)
-                  if f.parentJoint == last and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)]
+    candidates = [
+        i
+        for i, f in enumerate(model.frames)
+        if f.parentJoint == last and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
+    ]
 
     def depth(i: int) -> int:
         d = 0
@@ -392,5 +412,6 @@ def load_robot(
     tool_name = tool or source.default_tool or _default_tool(model)
     if not model.existFrame(tool_name):
         raise FrameNotFound(tool_name, frames)
-    return Robot(source.label, model, tool_name, source.urdf_path, source.locked, rail,
-                 _source=source)
+    return Robot(
+        source.label, model, tool_name, source.urdf_path, source.locked, rail, _source=source
+    )

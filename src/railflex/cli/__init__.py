@@ -15,9 +15,9 @@ from railflex.exceptions import RailflexError
 
 
 def _commands() -> list[ModuleType]:
-    from railflex.cli import fk, info
+    from railflex.cli import analyze, fk, info
 
-    return [info, fk]
+    return [info, fk, analyze]
 
 
 def build_parser() -> argparse.ArgumentParser:

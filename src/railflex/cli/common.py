@@ -17,14 +17,19 @@ from railflex.robot import RAIL_AXES, Robot, load_robot
 def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
     """ROBOT, --rail, --travel, --tool."""
     parser.add_argument(
-        "robot", nargs="?", default="rail_arm", metavar="ROBOT",
+        "robot",
+        nargs="?",
+        default="rail_arm",
+        metavar="ROBOT",
         help="URDF path or robot name (rail_arm, rail_arm_paper, ur5, ur10, panda, ...); "
-             "default: the bundled rail_arm",
+        "default: the bundled rail_arm",
     )
-    parser.add_argument("--rail", metavar="AXIS",
-                        help="mount the arm on a prismatic rail along x, y or z")
-    parser.add_argument("--travel", metavar="MIN:MAX", default="0:1",
-                        help="rail travel in metres (default 0:1)")
+    parser.add_argument(
+        "--rail", metavar="AXIS", help="mount the arm on a prismatic rail along x, y or z"
+    )
+    parser.add_argument(
+        "--travel", metavar="MIN:MAX", default="0:1", help="rail travel in metres (default 0:1)"
+    )
     parser.add_argument("--tool", metavar="FRAME", help="tool frame (default: last frame)")
 
 
@@ -93,30 +98,59 @@ def _to_builtin(obj: Any) -> Any:
     raise TypeError(f"not JSON-serialisable: {type(obj).__name__}")
 
 
-def add_compliance_arguments(parser: argparse.ArgumentParser, default_method: str = "modal") -> None:
+def add_compliance_arguments(
+    parser: argparse.ArgumentParser, default_method: str = "modal"
+) -> None:
     """--compliance, --method, --radius, --initial-tip, --initial-angle."""
     parser.add_argument(
-        "--compliance", metavar="paper|physical|auto|FILE.toml",
+        "--compliance",
+        metavar="paper|physical|auto|FILE.toml",
         help="compliance elements: a bundled preset of the rail arm (paper, physical), auto "
-             "(one bending element per link, for any URDF) or a TOML file; default: paper with "
-             "--method paper, physical otherwise on the rail arm, auto on other robots",
+        "(one bending element per link, for any URDF) or a TOML file; default: paper with "
+        "--method paper, physical otherwise on the rail arm, auto on other robots",
     )
-    parser.add_argument("--method", choices=("paper", "modal", "static"), default=default_method,
-                        help=f"paper (eqs. 12-16 literally), modal (M(q) eigenproblem) or static "
-                             f"(gravity and --load); default {default_method}")
-    parser.add_argument("--radius", type=float, metavar="M",
-                        help="section radius [m] of the automatic elements (--compliance auto)")
-    parser.add_argument("--initial-tip", metavar="MM,MM_PER_S",
-                        help="initial tip displacement [mm] and velocity [mm/s] of every element "
-                             "(default 0.1,5 as in the paper)")
-    parser.add_argument("--initial-angle", metavar="RAD,RAD_PER_S",
-                        help="initial deviation [rad] and rate [rad/s] of every element, instead "
-                             "of --initial-tip")
+    parser.add_argument(
+        "--method",
+        choices=("paper", "modal", "static"),
+        default=default_method,
+        help=f"paper (eqs. 12-16 literally), modal (M(q) eigenproblem) or static "
+        f"(gravity and --load); default {default_method}",
+    )
+    parser.add_argument(
+        "--inertia",
+        choices=("spec", "model"),
+        default="spec",
+        help="element inertia: as the spec gives it (J_e, or M(q) when it gives "
+        "none) or always M(q) from the model",
+    )
+    parser.add_argument(
+        "--radius",
+        type=float,
+        metavar="M",
+        help="section radius [m] of the automatic elements (--compliance auto)",
+    )
+    parser.add_argument(
+        "--initial-tip",
+        metavar="MM,MM_PER_S",
+        help="initial tip displacement [mm] and velocity [mm/s] of every element "
+        "(default 0.1,5 as in the paper)",
+    )
+    parser.add_argument(
+        "--initial-angle",
+        metavar="RAD,RAD_PER_S",
+        help="initial deviation [rad] and rate [rad/s] of every element, instead of --initial-tip",
+    )
 
 
 def elastic_from_args(args: argparse.Namespace, robot: Robot) -> Any:
     """The :class:`~railflex.compliance.ElasticModel` the options ask for."""
-    from railflex.compliance import ElasticModel, InitialConditions, auto_spec, load_spec_file, preset
+    from railflex.compliance import (
+        ElasticModel,
+        InitialConditions,
+        auto_spec,
+        load_spec_file,
+        preset,
+    )
 
     choice = args.compliance
     bundled = robot.name in ("rail_arm", "rail_arm_paper") and robot.rail is None
@@ -131,14 +165,15 @@ def elastic_from_args(args: argparse.Namespace, robot: Robot) -> Any:
         spec = preset(choice)
     elif choice == "auto":
         collision = robot.collision_model if args.radius is None else None
-        spec = auto_spec(robot.model, robot.tool_frame, radius_m=args.radius,
-                         collision_model=collision)
+        spec = auto_spec(
+            robot.model, robot.tool_frame, radius_m=args.radius, collision_model=collision
+        )
     elif choice.endswith(".toml") or "/" in choice:
         spec = load_spec_file(choice)
     else:
-        raise RailflexError(
-            f"--compliance {choice!r} is not paper, physical, auto or a .toml file"
-        )
+        raise RailflexError(f"--compliance {choice!r} is not paper, physical, auto or a .toml file")
+    if args.inertia == "model":
+        spec = spec.with_inertia(None)
     if args.radius is not None and choice != "auto":
         raise RailflexError("--radius applies to --compliance auto only")
     if args.initial_tip is not None and args.initial_angle is not None:
@@ -152,6 +187,5 @@ def elastic_from_args(args: argparse.Namespace, robot: Robot) -> Any:
         values = parse_floats(args.initial_angle, "--initial-angle")
         if values.size != 2 or np.any(values < 0):
             raise RailflexError("--initial-angle takes two numbers >= 0: RAD,RAD_PER_S")
-        spec = spec.with_initial(InitialConditions(None, None, float(values[0]),
-                                                   float(values[1])))
+        spec = spec.with_initial(InitialConditions(None, None, float(values[0]), float(values[1])))
     return ElasticModel(robot, spec)

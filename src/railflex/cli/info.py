@@ -25,18 +25,23 @@ def robot_summary(robot: Robot) -> dict[str, Any]:
     joints = []
     for j in range(1, model.njoints):
         iv = model.idx_vs[j]
-        joints.append({
-            "name": model.names[j],
-            "type": robot.joint_kind(j),
-            "axis": robot.joint_axis(j).tolist(),
-            "parent": model.names[model.parents[j]],
-            "lower": float(lo[iv]),
-            "upper": float(hi[iv]),
-            "unit": "m" if robot.joint_kind(j) == "prismatic" else "rad",
-        })
+        joints.append(
+            {
+                "name": model.names[j],
+                "type": robot.joint_kind(j),
+                "axis": robot.joint_axis(j).tolist(),
+                "parent": model.names[model.parents[j]],
+                "lower": float(lo[iv]),
+                "upper": float(hi[iv]),
+                "unit": "m" if robot.joint_kind(j) == "prismatic" else "rad",
+            }
+        )
     links = [
-        {"name": _body_name(robot, j),
-         "joint": model.names[j], "mass_kg": float(model.inertias[j].mass)}
+        {
+            "name": _body_name(robot, j),
+            "joint": model.names[j],
+            "mass_kg": float(model.inertias[j].mass),
+        }
         for j in range(1, model.njoints)
     ]
     return {
@@ -47,8 +52,9 @@ def robot_summary(robot: Robot) -> dict[str, Any]:
         "joints": joints,
         "links": links,
         "locked_joints": list(robot.locked_joints),
-        "rail": None if robot.rail is None else
-        {"axis": robot.rail.axis, "travel_m": list(robot.rail.travel_m)},
+        "rail": None
+        if robot.rail is None
+        else {"axis": robot.rail.axis, "travel_m": list(robot.rail.travel_m)},
         "tool_frame": robot.tool_frame,
         "total_mass_kg": float(sum(model.inertias[j].mass for j in range(1, model.njoints))),
     }
@@ -71,8 +77,10 @@ def run(args: argparse.Namespace) -> int:
         emit_json(summary)
         return 0
     print(f"robot {summary['robot']}  ({summary['urdf']})")
-    print(f"{robot.nv} joints, tool frame {robot.tool_frame!r}, "
-          f"total mass {summary['total_mass_kg']:.3f} kg")
+    print(
+        f"{robot.nv} joints, tool frame {robot.tool_frame!r}, "
+        f"total mass {summary['total_mass_kg']:.3f} kg"
+    )
     if robot.locked_joints:
         print(f"held fixed: {', '.join(robot.locked_joints)}")
     print(f"{'joint':<24}{'type':<11}{'axis':<20}{'limits':<26}")

@@ -1,8 +1,8 @@
 """The compliance layer: elastic elements as virtual joints, the modal problem, the tool error."""
 
 from railflex.compliance.analysis import METHODS, Analysis, ToolError, analyze, tool_error
-from railflex.compliance.element import ComplianceElement
 from railflex.compliance.elastic_model import ElasticModel
+from railflex.compliance.element import ComplianceElement
 from railflex.compliance.modal import ModalSolution, solve_modes
 from railflex.compliance.spec import (
     PRESETS,

@@ -111,8 +111,12 @@ class Analysis:
         spec = self.elastic.spec
         elements = [
             {
-                "name": e.name, "joint": e.joint, "kind": e.kind, "motion": e.motion,
-                "axis": list(e.axis), "length_m": e.length_m,
+                "name": e.name,
+                "joint": e.joint,
+                "kind": e.kind,
+                "motion": e.motion,
+                "axis": list(e.axis),
+                "length_m": e.length_m,
                 "stiffness_n_per_m": e.stiffness_n_per_m,
                 "torsional_stiffness_nm_per_rad": e.torsional_stiffness_nm_per_rad,
                 "inertia_kg_m2": float(self.inertia_kg_m2[i]),
@@ -199,18 +203,33 @@ def analyze(
     else:
         load = np.zeros(3) if load_n is None else np.asarray(load_n, dtype=float)
         dtheta, compliance = static_deflection(elastic, q, load)
-        omega = solve_modes(kappa, mass).omega_rad_s
+        solution = solve_modes(kappa, mass)
+        omega, modes = solution.omega_rad_s, solution.modes
     return Analysis(
-        method=method, positions=positions, elastic=elastic, inertia_kg_m2=inertia,
-        mass_matrix=mass, omega_rad_s=omega, modes=modes, dtheta0_rad=dtheta0,
-        rate0_rad_s=rate0, dtheta_rad=dtheta, error=tool_error(elastic, q, dtheta),
-        error_bound_m=bound, compliance_m_per_n=compliance, load_n=load,
+        method=method,
+        positions=positions,
+        elastic=elastic,
+        inertia_kg_m2=inertia,
+        mass_matrix=mass,
+        omega_rad_s=omega,
+        modes=modes,
+        dtheta0_rad=dtheta0,
+        rate0_rad_s=rate0,
+        dtheta_rad=dtheta,
+        error=tool_error(elastic, q, dtheta),
+        error_bound_m=bound,
+        compliance_m_per_n=compliance,
+        load_n=load,
     )
 
 
 def tool_error_bound(
-    elastic: ElasticModel, q: np.ndarray, solution: ModalSolution, mass: np.ndarray,
-    dtheta0: np.ndarray, rate0: np.ndarray,
+    elastic: ElasticModel,
+    q: np.ndarray,
+    solution: ModalSolution,
+    mass: np.ndarray,
+    dtheta0: np.ndarray,
+    rate0: np.ndarray,
 ) -> float:
     """First-order bound of the tool position error over the free response [m]:
     |e(t)| <= sum_n |J_pos phi_n| sqrt(a_n^2 + b_n^2)."""

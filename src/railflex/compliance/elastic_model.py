@@ -52,16 +52,27 @@ class ElasticModel:
         self.model, self._joint_map, self._tail, self._frame_map = self._augment(robot.model, spec)
         self.data = self.model.createData()
         rigid = robot.model
-        self.q_index = np.concatenate([
-            np.arange(self.model.idx_qs[self._joint_map[j]],
-                      self.model.idx_qs[self._joint_map[j]] + rigid.nqs[j])
-            for j in range(1, rigid.njoints)]).astype(int)
-        self.v_index = np.concatenate([
-            np.arange(self.model.idx_vs[self._joint_map[j]],
-                      self.model.idx_vs[self._joint_map[j]] + rigid.nvs[j])
-            for j in range(1, rigid.njoints)]).astype(int)
-        self.elastic_joint_ids = [int(self.model.getJointId(self.virtual_joint_name(e)))
-                                  for e in spec.elements]
+        self.q_index = np.concatenate(
+            [
+                np.arange(
+                    self.model.idx_qs[self._joint_map[j]],
+                    self.model.idx_qs[self._joint_map[j]] + rigid.nqs[j],
+                )
+                for j in range(1, rigid.njoints)
+            ]
+        ).astype(int)
+        self.v_index = np.concatenate(
+            [
+                np.arange(
+                    self.model.idx_vs[self._joint_map[j]],
+                    self.model.idx_vs[self._joint_map[j]] + rigid.nvs[j],
+                )
+                for j in range(1, rigid.njoints)
+            ]
+        ).astype(int)
+        self.elastic_joint_ids = [
+            int(self.model.getJointId(self.virtual_joint_name(e))) for e in spec.elements
+        ]
         self.elastic_index = np.array([self.model.idx_vs[j] for j in self.elastic_joint_ids])
         self.elastic_q_index = np.array([self.model.idx_qs[j] for j in self.elastic_joint_ids])
         self.scale = np.array([e.coordinate_scale for e in spec.elements])
@@ -77,8 +88,9 @@ class ElasticModel:
         return len(self.spec.elements)
 
     @classmethod
-    def _augment(cls, rigid: pin.Model, spec: ComplianceSpec
-                 ) -> tuple[pin.Model, dict[int, int], dict[int, int], dict[int, int]]:
+    def _augment(
+        cls, rigid: pin.Model, spec: ComplianceSpec
+    ) -> tuple[pin.Model, dict[int, int], dict[int, int], dict[int, int]]:
         """Augmented model, rigid -> augmented joint ids, rigid joint -> the augmented joint that
         carries its link (the last virtual joint after it), rigid -> augmented frame ids."""
         model = pin.Model()
@@ -90,9 +102,14 @@ class ElasticModel:
             iq, nq = rigid.idx_qs[j], rigid.nqs[j]
             iv, nv = rigid.idx_vs[j], rigid.nvs[j]
             jid = model.addJoint(
-                tail[rigid.parents[j]], rigid.joints[j], rigid.jointPlacements[j], rigid.names[j],
-                rigid.effortLimit[iv:iv + nv], rigid.velocityLimit[iv:iv + nv],
-                rigid.lowerPositionLimit[iq:iq + nq], rigid.upperPositionLimit[iq:iq + nq],
+                tail[rigid.parents[j]],
+                rigid.joints[j],
+                rigid.jointPlacements[j],
+                rigid.names[j],
+                rigid.effortLimit[iv : iv + nv],
+                rigid.velocityLimit[iv : iv + nv],
+                rigid.lowerPositionLimit[iq : iq + nq],
+                rigid.upperPositionLimit[iq : iq + nq],
             )
             joint_map[j] = jid
             current = jid
@@ -101,18 +118,28 @@ class ElasticModel:
                     continue
                 bound = np.pi if element.motion == "revolute" else element.length_m
                 current = model.addJoint(
-                    current, _virtual_joint_model(element), pin.SE3.Identity(),
-                    cls.virtual_joint_name(element), np.array([1e9]), np.array([1e9]),
-                    np.array([-bound]), np.array([bound]),
+                    current,
+                    _virtual_joint_model(element),
+                    pin.SE3.Identity(),
+                    cls.virtual_joint_name(element),
+                    np.array([1e9]),
+                    np.array([1e9]),
+                    np.array([-bound]),
+                    np.array([bound]),
                 )
             tail[j] = current
             model.appendBodyToJoint(current, rigid.inertias[j], pin.SE3.Identity())
         frame_map = {0: 0}
         for i in range(1, rigid.nframes):
             frame = rigid.frames[i]
-            new = pin.Frame(frame.name, tail[frame.parentJoint],
-                            frame_map.get(frame.parentFrame, 0), frame.placement, frame.type,
-                            frame.inertia)
+            new = pin.Frame(
+                frame.name,
+                tail[frame.parentJoint],
+                frame_map.get(frame.parentFrame, 0),
+                frame.placement,
+                frame.type,
+                frame.inertia,
+            )
             frame_map[i] = model.addFrame(new, False)
         return model, joint_map, tail, frame_map
 
@@ -133,8 +160,13 @@ class ElasticModel:
 
     def elastic_jacobian(self, q: np.ndarray, dtheta: np.ndarray | None = None) -> np.ndarray:
         """Tool Jacobian w.r.t. dtheta (LOCAL_WORLD_ALIGNED), shape (6, n_e) [m/rad; rad/rad]."""
-        jac = pin.computeFrameJacobian(self.model, self.data, self.embed(q, dtheta),
-                                       self.tool_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        jac = pin.computeFrameJacobian(
+            self.model,
+            self.data,
+            self.embed(q, dtheta),
+            self.tool_frame_id,
+            pin.LOCAL_WORLD_ALIGNED,
+        )
         return jac[:, self.elastic_index] * self.scale
 
     # -- dynamics -------------------------------------------------------------------------
@@ -179,12 +211,15 @@ class ElasticModel:
             for b in range(a + 1, len(names)):
                 pair = cols[:, [a, b]]
                 s = np.linalg.svd(pair, compute_uv=False)
-                if s[-1] <= 1e-9 * s[0]:
+                block = np.linalg.eigvalsh(mass[np.ix_([a, b], [a, b])])
+                if s[-1] <= 1e-9 * s[0] and block[0] <= 1e-9 * block[-1]:
                     raise SingularMassMatrixError(
                         f"M(q) is singular: elements {names[a]!r} and {names[b]!r} act about the "
-                        "same axis (their virtual joints coincide), so their inertias cannot be "
-                        "told apart; give the paper's inertias (inertia_kg_m2 for every element) "
-                        "or use the 'physical' preset"
+                        "same axis at this configuration (their virtual joints coincide), so "
+                        "their inertias cannot be "
+                        "told apart; give inertia_kg_m2 for every element (as the 'paper' preset "
+                        "does), place the elements where they act ('physical' preset) or choose "
+                        "another q"
                     )
         raise SingularMassMatrixError(
             f"M(q) is singular at q = {np.round(q, 6).tolist()} (smallest eigenvalue "

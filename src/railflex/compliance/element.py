@@ -88,8 +88,13 @@ class ComplianceElement:
         check_positive(self.length_m, n, "length_m", "m")
         check_positive(self.young_modulus_pa, n, "young_modulus_pa", "Pa")
         check_positive(self.density_kg_m3, n, "density_kg_m3", "kg/m^3")
-        for fname, unit in (("radius_m", "m"), ("area_m2", "m^2"), ("second_moment_m4", "m^4"),
-                            ("stiffness_override_n_per_m", "N/m"), ("inertia_kg_m2", "kg m^2")):
+        for fname, unit in (
+            ("radius_m", "m"),
+            ("area_m2", "m^2"),
+            ("second_moment_m4", "m^4"),
+            ("stiffness_override_n_per_m", "N/m"),
+            ("inertia_kg_m2", "kg m^2"),
+        ):
             value = getattr(self, fname)
             if value is not None:
                 check_positive(value, n, fname, unit)
@@ -99,8 +104,7 @@ class ComplianceElement:
                     f"element {n!r}: give radius_m, or area_m2 (and second_moment_m4 for "
                     "bending), or stiffness_n_per_m"
                 )
-            if (self.radius_m is None and self.kind == "bending"
-                    and self.second_moment_m4 is None):
+            if self.radius_m is None and self.kind == "bending" and self.second_moment_m4 is None:
                 raise ComplianceSpecError(
                     f"element {n!r}: a bending element without radius_m needs second_moment_m4"
                 )

@@ -58,7 +58,10 @@ def modal_coordinates(
 
 
 def free_response(
-    solution: ModalSolution, mass: np.ndarray, dtheta0: np.ndarray, rate0: np.ndarray,
+    solution: ModalSolution,
+    mass: np.ndarray,
+    dtheta0: np.ndarray,
+    rate0: np.ndarray,
     times_s: np.ndarray,
 ) -> np.ndarray:
     """dtheta(t) = sum_n phi_n (a_n cos omega_n t + b_n sin omega_n t), shape (T, n) [rad].

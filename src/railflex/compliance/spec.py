@@ -1,4 +1,4 @@
-"""A robot's compliance specification: its elements, read from TOML, a preset or built automatically.
+"""A robot's compliance specification: its elements, from TOML, a preset or built automatically.
 
 TOML format (every length in m, modulus in Pa, density in kg/m^3, inertia in kg m^2)::
 
@@ -46,13 +46,23 @@ else:  # pragma: no cover
 
 PRESETS = ("paper", "physical")
 _ELEMENT_FIELDS = {
-    "name": str, "joint": str, "motion": str, "kind": str, "axis": list, "length_m": float,
-    "radius_m": float, "area_m2": float, "second_moment_m4": float, "young_modulus_pa": float,
-    "density_kg_m3": float, "stiffness_n_per_m": float, "inertia_kg_m2": float, "notes": str,
+    "name": str,
+    "joint": str,
+    "motion": str,
+    "kind": str,
+    "axis": list,
+    "length_m": float,
+    "radius_m": float,
+    "area_m2": float,
+    "second_moment_m4": float,
+    "young_modulus_pa": float,
+    "density_kg_m3": float,
+    "stiffness_n_per_m": float,
+    "inertia_kg_m2": float,
+    "notes": str,
 }
 _REQUIRED = ("name", "joint", "motion", "kind", "axis", "length_m")
-_DEFAULT_FIELDS = ("radius_m", "area_m2", "second_moment_m4", "young_modulus_pa",
-                   "density_kg_m3")
+_DEFAULT_FIELDS = ("radius_m", "area_m2", "second_moment_m4", "young_modulus_pa", "density_kg_m3")
 _TOP_FIELDS = {"name", "description", "defaults", "initial", "element"}
 
 
@@ -141,16 +151,24 @@ class ComplianceSpec:
 
     def with_stiffness(self, stiffness_n_per_m: Sequence[float]) -> ComplianceSpec:
         """A copy with every k_e given directly [N/m]."""
-        return replace(self, elements=tuple(
-            replace(e, stiffness_override_n_per_m=float(k))
-            for e, k in zip(self.elements, stiffness_n_per_m, strict=True)))
+        return replace(
+            self,
+            elements=tuple(
+                replace(e, stiffness_override_n_per_m=float(k))
+                for e, k in zip(self.elements, stiffness_n_per_m, strict=True)
+            ),
+        )
 
     def with_inertia(self, inertia_kg_m2: Sequence[float] | None) -> ComplianceSpec:
         """A copy with every J_e given [kg m^2] (None: take inertia from the model)."""
         values = [None] * len(self.elements) if inertia_kg_m2 is None else list(inertia_kg_m2)
-        return replace(self, elements=tuple(
-            replace(e, inertia_kg_m2=None if j is None else float(j))
-            for e, j in zip(self.elements, values, strict=True)))
+        return replace(
+            self,
+            elements=tuple(
+                replace(e, inertia_kg_m2=None if j is None else float(j))
+                for e, j in zip(self.elements, values, strict=True)
+            ),
+        )
 
     def with_initial(self, initial: InitialConditions) -> ComplianceSpec:
         return replace(self, initial=initial)
@@ -193,7 +211,8 @@ def spec_from_dict(data: dict[str, Any], source: str = "<dict>") -> ComplianceSp
     bad = set(defaults) - set(_DEFAULT_FIELDS)
     if bad:
         raise ComplianceSpecError(
-            f"{source}: unknown field(s) {sorted(bad)} in [defaults]; valid: {list(_DEFAULT_FIELDS)}"
+            f"{source}: unknown field(s) {sorted(bad)} in [defaults]; "
+            f"valid: {list(_DEFAULT_FIELDS)}"
         )
     defaults = {k: _typed(v, float, f"{source} [defaults]", k) for k, v in defaults.items()}
     rows = data.get("element")
@@ -243,17 +262,20 @@ def _initial_from_dict(table: Any, source: str) -> InitialConditions:
         if not math.isfinite(v) or v < 0:
             raise ComplianceSpecError(f"{source} [initial]: {k} = {v} must be finite and >= 0")
     if ("angle_rad" in values or "rate_rad_s" in values) and (
-            "tip_displacement_m" in values or "tip_velocity_m_s" in values):
+        "tip_displacement_m" in values or "tip_velocity_m_s" in values
+    ):
         raise ComplianceSpecError(
             f"{source} [initial]: give tip_displacement_m/tip_velocity_m_s or "
             "angle_rad/rate_rad_s, not both"
         )
     if "angle_rad" in values or "rate_rad_s" in values:
-        return InitialConditions(None, None, values.get("angle_rad", 0.0),
-                                 values.get("rate_rad_s", 0.0))
+        return InitialConditions(
+            None, None, values.get("angle_rad", 0.0), values.get("rate_rad_s", 0.0)
+        )
     if values:
-        return InitialConditions(values.get("tip_displacement_m", 0.0),
-                                 values.get("tip_velocity_m_s", 0.0))
+        return InitialConditions(
+            values.get("tip_displacement_m", 0.0), values.get("tip_velocity_m_s", 0.0)
+        )
     return InitialConditions()
 
 
@@ -321,16 +343,24 @@ def auto_spec(
         else:
             axis = tuple(float(a) for a in model.joints[j].extract().axis)
         radius = radius_m or _cylinder_radius(collision_model, j) or AUTO_RADIUS_M
-        elements.append(ComplianceElement(
-            name=f"e_{model.names[j]}", joint=model.names[j], axis=axis,  # type: ignore[arg-type]
-            motion="revolute", kind="bending", length_m=length, radius_m=radius,
-        ))
+        elements.append(
+            ComplianceElement(
+                name=f"e_{model.names[j]}",
+                joint=model.names[j],
+                axis=axis,  # type: ignore[arg-type]
+                motion="revolute",
+                kind="bending",
+                length_m=length,
+                radius_m=radius,
+            )
+        )
     if not elements:
         raise ComplianceSpecError(
             f"no link of {model.name!r} is longer than {min_length_m} m: no automatic element"
         )
-    return ComplianceSpec(tuple(elements), name="auto",
-                          description=f"automatic spec of {model.name}")
+    return ComplianceSpec(
+        tuple(elements), name="auto", description=f"automatic spec of {model.name}"
+    )
 
 
 def _cylinder_radius(collision_model: pin.GeometryModel | None, joint_id: int) -> float | None:

@@ -1,0 +1,111 @@
+"""``railflex analyze``: elements, frequencies, deviations and the tool's dynamic error."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from railflex.cli.common import (
+    add_compliance_arguments,
+    add_json_argument,
+    add_robot_arguments,
+    elastic_from_args,
+    emit_json,
+    parse_floats,
+    parse_positions,
+    robot_from_args,
+)
+from railflex.compliance import analyze
+from railflex.exceptions import RailflexError
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "analyze", help="natural frequencies, elastic deviations and the tool's dynamic error"
+    )
+    add_robot_arguments(parser)
+    add_compliance_arguments(parser)
+    parser.add_argument(
+        "--q",
+        metavar="Q1,...,Qn",
+        help="joint positions [rad, m for prismatic], model order; default home",
+    )
+    parser.add_argument(
+        "--load", metavar="FX,FY,FZ", help="force on the tool [N], world axes (method static)"
+    )
+    add_json_argument(parser)
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    robot = robot_from_args(args)
+    positions = parse_positions(args.q, robot)
+    elastic = elastic_from_args(args, robot)
+    load = None
+    if args.load is not None:
+        if args.method != "static":
+            raise RailflexError("--load applies to --method static only")
+        load = parse_floats(args.load, "--load")
+        if load.size != 3:
+            raise RailflexError(f"--load takes three numbers FX,FY,FZ [N], got {load.size}")
+    result = analyze(elastic, positions, args.method, load_n=load)
+    if args.json:
+        emit_json(result.to_dict())
+        return 0
+    data = result.to_dict()
+    print(
+        f"{robot.name}: method {args.method}, compliance {elastic.spec.name}, "
+        f"tool frame {robot.tool_frame!r}"
+    )
+    print("q = " + np.array2string(positions, precision=4, separator=", "))
+    per_element_omega = args.method == "paper"
+    wn = max(9, *(len(e.name) + 2 for e in elastic.spec.elements))
+    wj = max(8, *(len(e.joint) + 2 for e in elastic.spec.elements))
+    header = (
+        f"{'element':<{wn}}{'joint':<{wj}}{'kind':<9}{'L [mm]':>8}{'k [N/m]':>11}{'J [kg m^2]':>12}"
+    )
+    if per_element_omega:
+        header += f"{'omega [rad/s]':>15}{'f [Hz]':>11}"
+    header += f"{'dtheta [rad]':>14}"
+    print(header)
+    for i, e in enumerate(data["elements"]):
+        line = (
+            f"{e['name']:<{wn}}{e['joint']:<{wj}}{e['kind']:<9}{e['length_m'] * 1e3:>8.1f}"
+            f"{e['stiffness_n_per_m']:>11.4g}{e['inertia_kg_m2']:>12.4g}"
+        )
+        if per_element_omega:
+            line += f"{data['omega_rad_s'][i]:>15.6g}{data['frequency_hz'][i]:>11.5g}"
+        line += f"{data['dtheta_max_rad'][i]:>14.4e}"
+        print(line)
+    source = "given J_e" if elastic.spec.has_given_inertia else "M(q) from the model"
+    if not per_element_omega:
+        print(f"modes ({source}): omega [rad/s] / f [Hz] / largest element")
+        modes = result.modes
+        for n, (w, f) in enumerate(zip(data["omega_rad_s"], data["frequency_hz"], strict=True)):
+            who = ""
+            if modes is not None:
+                who = elastic.spec.names[int(np.argmax(np.abs(modes[:, n])))]
+            print(f"  mode {n + 1}: {w:>12.6g} rad/s  {f:>11.5g} Hz  {who}")
+    err = np.array(data["tool_error_m"]) * 1e6
+    rot = np.array(data["tool_rotation_error_rad"]) * 1e6
+    kind = {
+        "paper": "at the paper's eq. 16 maximum deviations",
+        "modal": "at the bound of each element's free response",
+        "static": "static deflection under gravity and load",
+    }[args.method]
+    print(f"tool error ({kind}):")
+    print(
+        f"  position [um]: ex {err[0]:.3f}  ey {err[1]:.3f}  ez {err[2]:.3f}  "
+        f"|e| {np.linalg.norm(err):.3f}"
+    )
+    print(f"  orientation [urad]: {rot[0]:.3f}  {rot[1]:.3f}  {rot[2]:.3f}")
+    first = np.array(data["tool_error_first_order_m"]) * 1e6
+    print(f"  first order J dtheta [um]: {first[0]:.3f}  {first[1]:.3f}  {first[2]:.3f}")
+    if "tool_error_bound_m" in data:
+        print(
+            f"  bound on |e(t)| over the free response (first order): "
+            f"{data['tool_error_bound_m'] * 1e6:.3f} um"
+        )
+    print(f"  dominant element: {data['dominant_element']}")
+    return 0
