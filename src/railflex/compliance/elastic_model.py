@@ -17,7 +17,11 @@ from railflex.compliance.spec import ComplianceSpec
 from railflex.exceptions import SingularMassMatrixError
 from railflex.robot import Robot
 
-_AXES = {(1.0, 0.0, 0.0): "X", (0.0, 1.0, 0.0): "Y", (0.0, 0.0, 1.0): "Z"}
+_AXES: dict[tuple[float, ...], str] = {
+    (1.0, 0.0, 0.0): "X",
+    (0.0, 1.0, 0.0): "Y",
+    (0.0, 0.0, 1.0): "Z",
+}
 
 
 def _virtual_joint_model(element: ComplianceElement) -> pin.JointModel:
