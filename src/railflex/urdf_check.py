@@ -26,17 +26,27 @@ def _floats(text: str | None, n: int, what: str) -> list[float]:
     return values
 
 
+def _float(text: str, what: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise RobotLoadError(f"{what}: {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise RobotLoadError(f"{what}: {text!r} is not a finite number")
+    return value
+
+
 def resolve_mesh(filename: str, urdf_dir: Path, package_dirs: list[Path]) -> Path | None:
     """Path of a mesh given as ``package://pkg/rel``, ``file://abs`` or a relative path."""
     if filename.startswith("package://"):
-        rest = filename[len("package://"):]
+        rest = filename[len("package://") :]
         for base in package_dirs:
             candidate = base / rest
             if candidate.is_file():
                 return candidate
         return None
     if filename.startswith("file://"):
-        filename = filename[len("file://"):]
+        filename = filename[len("file://") :]
     path = Path(filename)
     if not path.is_absolute():
         path = urdf_dir / path
@@ -109,16 +119,19 @@ def check_urdf(path: Path, package_dirs: list[Path], check_meshes: bool = True) 
             _floats(origin.get("rpy", "0 0 0"), 3, f"{path}: joint {name!r} origin rpy")
         if kind in ("revolute", "continuous", "prismatic"):
             axis_el = joint.find("axis")
-            axis = _floats(axis_el.get("xyz") if axis_el is not None else "1 0 0", 3,
-                           f"{path}: joint {name!r} axis")
+            axis = _floats(
+                axis_el.get("xyz") if axis_el is not None else "1 0 0",
+                3,
+                f"{path}: joint {name!r} axis",
+            )
             if math.hypot(*axis) < 1e-12:
                 raise RobotLoadError(f"{path}: joint {name!r} has a zero axis; give a unit vector")
         limit = joint.find("limit")
         if kind in ("revolute", "prismatic"):
             if limit is None:
                 raise RobotLoadError(f"{path}: {kind} joint {name!r} has no <limit>; add one")
-            lower = float(limit.get("lower", "0"))
-            upper = float(limit.get("upper", "0"))
+            lower = _float(limit.get("lower", "0"), f"{path}: joint {name!r} lower limit")
+            upper = _float(limit.get("upper", "0"), f"{path}: joint {name!r} upper limit")
             if lower > upper:
                 raise RobotLoadError(
                     f"{path}: joint {name!r} has inverted limits (lower {lower} > upper {upper})"
@@ -143,8 +156,9 @@ def check_urdf(path: Path, package_dirs: list[Path], check_meshes: bool = True) 
         inertial = link.find("inertial")
         if inertial is not None:
             mass_el = inertial.find("mass")
-            mass = float(mass_el.get("value", "0")) if mass_el is not None else 0.0
-            if not math.isfinite(mass) or mass < 0:
+            what = f"{path}: link {name!r} mass"
+            mass = _float(mass_el.get("value", "0"), what) if mass_el is not None else 0.0
+            if mass < 0:
                 raise RobotLoadError(f"{path}: link {name!r} has an invalid mass {mass} kg")
         if check_meshes:
             for mesh in link.iter("mesh"):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 from typing import Any
 
@@ -14,8 +15,19 @@ from railflex.exceptions import ConfigurationError, RailflexError
 from railflex.robot import RAIL_AXES, Robot, load_robot
 
 
+def accept_negative_values(parser: argparse.ArgumentParser) -> None:
+    """Let options take values such as ``-0.5,0,1`` (``--q``) or ``-1:1`` (``--travel``).
+
+    argparse reads a word that starts with ``-`` as an option unless it is a single negative
+    number, and fails with "expected one argument". A word that starts with ``-`` and a digit
+    cannot be one of railflex's options, so it is taken as a value.
+    """
+    parser._negative_number_matcher = re.compile(r"^-\.?\d")
+
+
 def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
-    """ROBOT, --rail, --travel, --tool."""
+    """ROBOT, --rail, --travel, --tool (and negative values for every option of ``parser``)."""
+    accept_negative_values(parser)
     parser.add_argument(
         "robot",
         nargs="?",

@@ -1,0 +1,390 @@
+"""Bad input: a railflex exception that names the problem; on the CLI one line and exit 2."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from railflex.catalog import robot_names
+from railflex.cli import main
+from railflex.exceptions import (
+    ConfigurationError,
+    FrameNotFound,
+    RailflexError,
+    RobotLoadError,
+    UnknownRobotError,
+)
+from railflex.robot import load_robot
+
+GOOD_URDF = """<?xml version="1.0"?>
+<robot name="tiny">
+  <link name="base"/>
+  <link name="upper">
+    <inertial>
+      <mass value="1.0"/>
+      <inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-3"/>
+    </inertial>
+  </link>
+  <link name="lower">
+    <inertial>
+      <mass value="0.5"/>
+      <inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-3"/>
+    </inertial>
+  </link>
+  <joint name="shoulder" type="revolute">
+    <parent link="base"/><child link="upper"/>
+    <axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="10" velocity="1"/>
+  </joint>
+  <joint name="elbow" type="prismatic">
+    <parent link="upper"/><child link="lower"/>
+    <origin xyz="0.2 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="0" upper="0.5" effort="10" velocity="1"/>
+  </joint>
+</robot>
+"""
+
+# name: (replace this (None: the whole file), with that, exception, words the message must name)
+BROKEN_URDFS = {
+    "malformed_xml": ("</robot>", "", RobotLoadError, ["malformed XML"]),
+    "not_a_robot": (
+        None, '<sdf version="1.6"><model name="arm"/></sdf>', RobotLoadError, ["<sdf>", "<robot>"],
+    ),
+    "robot_without_name": (
+        '<robot name="tiny">', "<robot>", RobotLoadError, ["no name attribute"],
+    ),
+    "two_roots": (
+        '<link name="base"/>', '<link name="base"/><link name="stray"/>',
+        RobotLoadError, ["2 roots", "base", "stray"],
+    ),
+    "unknown_parent": (
+        '<parent link="upper"/>', '<parent link="uper"/>',
+        RobotLoadError, ["'elbow'", "unknown parent link", "'uper'"],
+    ),
+    "unknown_child": (
+        '<child link="lower"/>', '<child link="lowr"/>',
+        RobotLoadError, ["'elbow'", "unknown child link", "'lowr'"],
+    ),
+    "floating_joint": (
+        'type="prismatic"', 'type="floating"',
+        RobotLoadError, ["'elbow'", "unsupported type 'floating'", "revolute"],
+    ),
+    "planar_joint": (
+        'type="prismatic"', 'type="planar"',
+        RobotLoadError, ["'elbow'", "unsupported type 'planar'", "prismatic"],
+    ),
+    "missing_mesh": (
+        '<link name="lower">',
+        '<link name="lower"><visual><geometry>'
+        '<mesh filename="package://no_such_pkg/meshes/lower.stl"/></geometry></visual>',
+        RobotLoadError, ["mesh", "package://no_such_pkg/meshes/lower.stl", "'lower'", "not found"],
+    ),
+    "missing_relative_mesh": (
+        '<link name="lower">',
+        '<link name="lower"><collision><geometry>'
+        '<mesh filename="meshes/nothing.dae"/></geometry></collision>',
+        RobotLoadError, ["mesh", "meshes/nothing.dae", "not found"],
+    ),
+    "zero_axis": (
+        '<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>',
+        RobotLoadError, ["'shoulder'", "zero axis"],
+    ),
+    "axis_not_numbers": (
+        '<axis xyz="0 0 1"/>', '<axis xyz="0 0 up"/>',
+        RobotLoadError, ["'shoulder'", "axis", "'0 0 up'"],
+    ),
+    "inverted_limits": (
+        'lower="-2" upper="2"', 'lower="2" upper="-2"',
+        RobotLoadError, ["'shoulder'", "inverted limits"],
+    ),
+    "limit_not_a_number": (
+        'lower="-2"', 'lower="minus two"',
+        RobotLoadError, ["'shoulder'", "lower limit", "'minus two'", "not a number"],
+    ),
+    "limit_not_finite": (
+        'upper="0.5"', 'upper="nan"',
+        RobotLoadError, ["'elbow'", "upper limit", "not a finite number"],
+    ),
+    "no_limit": (
+        '<limit lower="-2" upper="2" effort="10" velocity="1"/>', "",
+        RobotLoadError, ["'shoulder'", "no <limit>"],
+    ),
+    "negative_mass": (
+        '<mass value="0.5"/>', '<mass value="-0.5"/>',
+        RobotLoadError, ["'lower'", "mass", "-0.5"],
+    ),
+    "mass_not_a_number": (
+        '<mass value="0.5"/>', '<mass value="heavy"/>',
+        RobotLoadError, ["'lower'", "mass", "'heavy'", "not a number"],
+    ),
+    "duplicate_link": (
+        '<link name="base"/>', '<link name="base"/><link name="base"/>',
+        RobotLoadError, ["'base'", "defined twice"],
+    ),
+    "closed_loop": (
+        "</robot>",
+        '<joint name="loop" type="fixed"><parent link="lower"/><child link="base"/></joint>'
+        "</robot>",
+        RobotLoadError, ["0 roots"],
+    ),
+    "cycle": (
+        "</robot>",
+        '<link name="c"/><link name="d"/>'
+        '<joint name="cd" type="fixed"><parent link="c"/><child link="d"/></joint>'
+        '<joint name="dc" type="fixed"><parent link="d"/><child link="c"/></joint>'
+        "</robot>",
+        RobotLoadError, ["cycle through link"],
+    ),
+}  # fmt: skip
+
+
+def write_broken(tmp_path: Path, case: str) -> Path:
+    old, new, _, _ = BROKEN_URDFS[case]
+    path = tmp_path / f"{case}.urdf"
+    if old is None:  # a whole other document
+        path.write_text(new)
+    else:
+        assert old in GOOD_URDF, case
+        path.write_text(GOOD_URDF.replace(old, new, 1))
+    return path
+
+
+def run_cli(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_one_line_error(code: int, err: str, words: list[str]) -> None:
+    assert code == 2
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("railflex ")
+    assert "error:" in lines[0]
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+
+
+def test_good_urdf_loads(tmp_path: Path) -> None:
+    """The fixture itself is valid: every failure below comes from the one edit."""
+    path = tmp_path / "good.urdf"
+    path.write_text(GOOD_URDF)
+    robot = load_robot(path)
+    assert robot.joint_names == ["shoulder", "elbow"]
+
+
+# ---------------------------------------------------------------------------------------------
+# Broken files
+
+
+@pytest.mark.parametrize("case", sorted(BROKEN_URDFS))
+def test_broken_urdf_from_load_robot(tmp_path: Path, case: str) -> None:
+    path = write_broken(tmp_path, case)
+    _, _, error, words = BROKEN_URDFS[case]
+    with pytest.raises(error) as info:
+        load_robot(path)
+    assert isinstance(info.value, RailflexError)
+    message = str(info.value)
+    assert str(path) in message  # says which file
+    for word in words:
+        assert word in message, (word, message)
+
+
+@pytest.mark.parametrize("case", sorted(BROKEN_URDFS))
+def test_broken_urdf_from_cli(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], case: str
+) -> None:
+    path = write_broken(tmp_path, case)
+    _, _, _, words = BROKEN_URDFS[case]
+    for command in ("info", "fk"):
+        code, out, err = run_cli(capsys, command, str(path))
+        assert out == ""
+        assert_one_line_error(code, err, [f"railflex {command}: error:", *words])
+
+
+def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "nowhere" / "arm.urdf"
+    with pytest.raises(RobotLoadError, match="not found") as info:
+        load_robot(path)
+    assert str(path) in str(info.value)
+    code, _, err = run_cli(capsys, "info", str(path))
+    assert_one_line_error(code, err, ["not found", str(path)])
+
+
+def test_directory_is_not_a_urdf(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(RobotLoadError, match="not a file"):
+        load_robot(tmp_path)
+    code, _, err = run_cli(capsys, "info", str(tmp_path))
+    assert_one_line_error(code, err, ["not a file"])
+
+
+def test_empty_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "empty.urdf"
+    path.write_text("")
+    with pytest.raises(RobotLoadError, match="malformed XML"):
+        load_robot(path)
+    code, _, err = run_cli(capsys, "info", str(path))
+    assert_one_line_error(code, err, ["malformed XML"])
+
+
+def test_only_fixed_joints(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "statue.urdf"
+    path.write_text(
+        '<robot name="statue"><link name="a"/><link name="b"/>'
+        '<joint name="glue" type="fixed"><parent link="a"/><child link="b"/></joint></robot>'
+    )
+    with pytest.raises(RobotLoadError, match="no moving joint"):
+        load_robot(path)
+    code, _, err = run_cli(capsys, "info", str(path))
+    assert_one_line_error(code, err, ["no moving joint"])
+
+
+# ---------------------------------------------------------------------------------------------
+# Names
+
+
+def test_unknown_robot_name(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(UnknownRobotError) as info:
+        load_robot("ur55")
+    assert isinstance(info.value, RailflexError)
+    assert info.value.name == "ur55"
+    assert info.value.valid == robot_names()
+    message = str(info.value)
+    assert "'ur55'" in message
+    for name in robot_names():
+        assert name in message
+    code, _, err = run_cli(capsys, "info", "ur55")
+    assert_one_line_error(code, err, ["'ur55'", *robot_names()])
+
+
+def test_unknown_tool_frame(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(FrameNotFound) as info:
+        load_robot("rail_arm", tool="flange")
+    assert isinstance(info.value, RailflexError)
+    assert "tool" in info.value.valid
+    for frame in ("'flange'", "tool", "l4", "pitch3"):
+        assert frame in str(info.value)
+    for command in ("info", "fk"):
+        code, _, err = run_cli(capsys, command, "rail_arm", "--tool", "flange")
+        assert_one_line_error(code, err, ["'flange'", "tool", "l4"])
+
+
+# ---------------------------------------------------------------------------------------------
+# Rails
+
+
+def test_unknown_rail_axis(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(RailflexError, match="'w'") as info:
+        load_robot("ur5", rail="w")
+    assert all(axis in str(info.value) for axis in ("x", "y", "z"))
+    for command in ("info", "fk"):
+        code, _, err = run_cli(capsys, command, "ur5", "--rail", "w")
+        assert_one_line_error(code, err, ["--rail 'w'", "x, y or z"])
+
+
+@pytest.mark.parametrize("travel", ["1:0", "0.5:0.5", "0:inf", "0:1:2", "one:two", "1"])
+def test_bad_travel(capsys: pytest.CaptureFixture[str], travel: str) -> None:
+    code, _, err = run_cli(capsys, "info", "ur5", "--rail", "x", "--travel", travel)
+    assert_one_line_error(code, err, ["--travel", repr(travel), "MIN"])
+
+
+@pytest.mark.parametrize("travel", [(1.0, 0.0), (0.5, 0.5), (0.0, float("inf"))])
+def test_bad_travel_from_load_robot(travel: tuple[float, float]) -> None:
+    with pytest.raises(RailflexError, match="MIN < MAX"):
+        load_robot("ur5", rail="x", travel_m=travel)
+
+
+# ---------------------------------------------------------------------------------------------
+# --q
+
+
+def test_q_of_wrong_length(capsys: pytest.CaptureFixture[str]) -> None:
+    robot = load_robot("rail_arm")
+    with pytest.raises(ConfigurationError, match="expected 7 joint positions"):
+        robot.q_from_positions([0.0, 0.0])
+    code, _, err = run_cli(capsys, "fk", "rail_arm", "--q", "0,0")
+    assert_one_line_error(code, err, ["--q has 2 values", "7 joints", "rail", "pitch3"])
+    code, _, err = run_cli(capsys, "fk", "ur5", "--rail", "x", "--q", "0,0,0,0,0,0")
+    assert_one_line_error(code, err, ["--q has 6 values", "7 joints"])
+
+
+@pytest.mark.parametrize(("text", "item"), [("0,a,0", "2 ('a')"), ("0,,0", "2 ('')"),
+                                            ("x", "1 ('x')"), ("0,0,1e", "3 ('1e')")])  # fmt: skip
+def test_q_not_numbers(capsys: pytest.CaptureFixture[str], text: str, item: str) -> None:
+    code, _, err = run_cli(capsys, "fk", "rail_arm", "--q", text)
+    assert_one_line_error(code, err, ["--q", f"item {item}", "not a number"])
+
+
+def test_q_not_finite(capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = run_cli(capsys, "fk", "rail_arm", "--q", "0,0,0,nan,0,0,0")
+    assert_one_line_error(code, err, ["--q", "item 4", "not finite"])
+    robot = load_robot("rail_arm")
+    with pytest.raises(ConfigurationError, match="finite"):
+        robot.q_from_positions([0, 0, 0, float("inf"), 0, 0, 0])
+
+
+@pytest.mark.parametrize(
+    ("q", "joint", "value"),
+    [
+        ("1.5,0,0,0,0,0,0", "rail", "1.5"),
+        ("-0.5,0,0,0,0,0,0", "rail", "-0.5"),  # a leading minus is a value, not an option
+        ("0.5,0,0,2,0,0,0", "pitch1", "2"),
+        ("0.5,0,0,0,0,0,-2.1", "pitch3", "-2.1"),
+    ],
+)
+def test_q_outside_limits(
+    capsys: pytest.CaptureFixture[str], q: str, joint: str, value: str
+) -> None:
+    robot = load_robot("rail_arm")
+    with pytest.raises(ConfigurationError, match=f"'{joint}'"):
+        robot.check_within_limits([float(v) for v in q.split(",")])
+    code, out, err = run_cli(capsys, "fk", "rail_arm", "--q", q)
+    assert out == ""
+    assert_one_line_error(code, err, [f"'{joint}' = {value}", "outside its limits"])
+
+
+def test_negative_q_is_accepted(capsys: pytest.CaptureFixture[str]) -> None:
+    """``--q -0.1,...`` and ``--q=-0.1,...`` are both a value (argparse alone refuses the first)."""
+    for argv in (["--q", "-0.1,0.2,0,0,0,0"], ["--q=-0.1,0.2,0,0,0,0"]):
+        code, out, err = run_cli(capsys, "fk", "ur5", *argv, "--json")
+        assert (code, err) == (0, "")
+        assert json.loads(out)["q"] == [-0.1, 0.2, 0.0, 0.0, 0.0, 0.0]
+
+
+# ---------------------------------------------------------------------------------------------
+# The installed commands, as a user runs them
+
+
+def _run(argv: list[str]) -> dict:
+    result = subprocess.run(argv, capture_output=True, text=True, timeout=120, check=False)
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout)
+
+
+def test_python_m_railflex_info_json() -> None:
+    summary = _run([sys.executable, "-m", "railflex", "info", "--json"])
+    assert summary["robot"] == "rail_arm"
+    assert summary["nv"] == 7
+    assert [j["name"] for j in summary["joints"]] == [
+        "rail", "yaw1", "yaw2", "pitch1", "pitch2", "roll", "pitch3",
+    ]  # fmt: skip
+    assert summary["tool_frame"] == "tool"
+
+
+def test_railflex_script_info_ur5_on_rail_json() -> None:
+    script = shutil.which("railflex", path=str(Path(sys.executable).parent))
+    assert script is not None, "the railflex console script is not installed next to python"
+    summary = _run([script, "info", "ur5", "--rail", "x", "--json"])
+    joints = summary["joints"]
+    assert len(joints) == 7
+    assert joints[0]["name"] == "rail"
+    assert joints[0]["type"] == "prismatic"
+    assert joints[0]["axis"] == [1.0, 0.0, 0.0]
+    assert [joints[0]["lower"], joints[0]["upper"]] == [0.0, 1.0]
+    assert all(j["type"] == "revolute" for j in joints[1:])
+    assert summary["rail"] == {"axis": "x", "travel_m": [0.0, 1.0]}
