@@ -1,0 +1,260 @@
+"""Benchmark of the map pipeline: configurations/s against a plain loop, and peak memory.
+
+In one run: (1) a plain per-configuration loop (the baseline), (2) the map pipeline in this
+process and (3) on a process pool (or a Dask cluster), on the same Sobol sample, and (4) the
+peak memory of a large map, to show that it stays bounded.
+
+The evaluator is pluggable: ``--evaluator MODULE:FACTORY`` names a callable that takes a
+:class:`railflex.errormap.RobotSpec` and returns a chunk evaluator, and ``--baseline
+MODULE:FUNC`` a callable ``(spec, positions (N, nv)) -> values`` for the plain loop. Until
+railflex.compliance exists the defaults are the rigid stand-in of ``tests/errormap_standin.py``.
+
+    python scripts/bench_map.py --samples 200000 --large 2000000 --workers 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import tracemalloc
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+TESTS = Path(__file__).resolve().parents[1] / "tests"
+STANDIN_EVALUATOR = "errormap_standin:RigidStandInEvaluator"
+STANDIN_BASELINE = "errormap_standin:plain_loop"
+
+
+def _load(target: str) -> Callable[..., Any]:
+    module, _, name = target.partition(":")
+    if str(TESTS) not in sys.path:
+        sys.path.insert(0, str(TESTS))  # the stand-in lives with the tests
+    return getattr(importlib.import_module(module), name)
+
+
+def _rss_mib(who: int = resource.RUSAGE_SELF) -> float:
+    """Peak resident set size [MiB] (ru_maxrss is in KiB on Linux, bytes on macOS)."""
+    peak = resource.getrusage(who).ru_maxrss
+    return peak / (1024 * 1024) if sys.platform == "darwin" else peak / 1024
+
+
+class _DescendantRss(threading.Thread):
+    """Polls the RSS [MiB] of every descendant process (Linux /proc), keeping the peak.
+
+    Pool workers are children of the forkserver, not of this process, so RUSAGE_CHILDREN
+    does not see them.
+    """
+
+    def __init__(self, interval_s: float = 0.1):
+        super().__init__(daemon=True)
+        self.interval_s = interval_s
+        self.peak_mib: dict[int, float] = {}
+        self._halt = threading.Event()
+
+    def _descendants(self) -> list[int]:
+        parents: dict[int, int] = {}
+        for entry in os.listdir("/proc"):
+            if entry.isdigit():
+                try:
+                    with open(f"/proc/{entry}/stat") as f:
+                        parents[int(entry)] = int(f.read().rsplit(")", 1)[1].split()[1])
+                except (OSError, IndexError, ValueError):
+                    pass
+        found, frontier = [], [os.getpid()]
+        while frontier:
+            pid = frontier.pop()
+            children = [c for c, p in parents.items() if p == pid]
+            found += children
+            frontier += children
+        return found
+
+    def run(self) -> None:
+        while not self._halt.wait(self.interval_s):
+            for pid in self._descendants():
+                try:
+                    with open(f"/proc/{pid}/status") as f:
+                        rss = next(int(line.split()[1]) for line in f if line.startswith("VmRSS"))
+                except (OSError, StopIteration, ValueError):
+                    continue
+                self.peak_mib[pid] = max(self.peak_mib.get(pid, 0.0), rss / 1024)
+
+    def stop(self) -> float:
+        self._halt.set()
+        self.join()
+        return max(self.peak_mib.values(), default=float("nan"))
+
+
+def memory_run(args: argparse.Namespace) -> dict[str, Any]:
+    """A large map in this (fresh) process: peak memory of the driver and the workers."""
+    import pyarrow as pa
+
+    from railflex.errormap import JointSpace, RobotSpec, SobolSampler, run_map
+
+    spec = RobotSpec(args.robot, args.rail)
+    space = JointSpace.from_robot(spec.load())
+    evaluator = _load(args.evaluator)(spec)
+    large = SobolSampler(space, args.large, seed=2)
+    result: dict[str, Any] = {"large_rows": args.large, "driver_rss_before_mib": _rss_mib()}
+    poller = _DescendantRss() if os.path.isdir("/proc") else None
+    if poller:
+        poller.start()
+    if args.tracemalloc:
+        tracemalloc.start()
+    with tempfile.TemporaryDirectory(prefix="bench_map.") as tmp:
+        out = Path(tmp) / "large.parquet"
+        summary = run_map(
+            large, evaluator, out, chunk_size=args.chunk_size, workers=args.workers, progress=False
+        )
+        result["large_file_mib"] = out.stat().st_size / 2**20
+    if args.tracemalloc:
+        result["driver_tracemalloc_peak_mib"] = tracemalloc.get_traced_memory()[1] / 2**20
+        tracemalloc.stop()
+    columns = space.nv + len(evaluator.columns())
+    result.update(
+        {
+            "large_configs_per_s": summary.configs_per_second,
+            "large_seconds": summary.seconds,
+            "large_in_memory_mib": args.large * columns * 8 / 2**20,
+            "driver_peak_rss_mib": _rss_mib(),
+            "arrow_pool_peak_mib": pa.default_memory_pool().max_memory() / 2**20,
+        }
+    )
+    if poller:
+        result["worker_peak_rss_mib"] = poller.stop()
+    return result
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", default="rail_arm", help="robot name or URDF")
+    parser.add_argument("--rail", help="mount on a rail along x, y or z")
+    parser.add_argument(
+        "--samples",
+        type=int,
+        default=200_000,
+        help="configurations of the throughput runs (default 200000)",
+    )
+    parser.add_argument(
+        "--baseline-samples",
+        type=int,
+        default=50_000,
+        help="configurations of the plain loop (default 50000)",
+    )
+    parser.add_argument(
+        "--large",
+        type=int,
+        default=2_000_000,
+        help="configurations of the memory run; 0 skips it (default 2000000)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="pool size (default: the CPU count)",
+    )
+    parser.add_argument("--dask", metavar="ADDRESS", help="also run on this Dask scheduler")
+    parser.add_argument("--chunk-size", type=int, default=20_000)
+    parser.add_argument("--evaluator", default=STANDIN_EVALUATOR, metavar="MODULE:FACTORY")
+    parser.add_argument("--baseline", default=STANDIN_BASELINE, metavar="MODULE:FUNC")
+    parser.add_argument(
+        "--tracemalloc",
+        action="store_true",
+        help="also trace Python allocations of the memory run (slower)",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--memory-run", action="store_true", help=argparse.SUPPRESS)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.memory_run:
+        print(json.dumps(memory_run(args)))
+        return 0
+    from railflex.errormap import JointSpace, RobotSpec, SobolSampler, run_map
+
+    spec = RobotSpec(args.robot, args.rail)
+    space = JointSpace.from_robot(spec.load())
+    evaluator = _load(args.evaluator)(spec)
+    baseline = _load(args.baseline)
+    results: dict[str, Any] = {
+        "robot": args.robot,
+        "nv": space.nv,
+        "workers": args.workers,
+        "chunk_size": args.chunk_size,
+        "evaluator": args.evaluator,
+    }
+
+    positions = SobolSampler(space, args.baseline_samples, seed=1).chunk(0, args.baseline_samples)
+    baseline(spec, positions[:100])  # warm up
+    started = time.perf_counter()
+    baseline(spec, positions)
+    results["plain_loop_configs_per_s"] = len(positions) / (time.perf_counter() - started)
+
+    sampler = SobolSampler(space, args.samples, seed=1)
+    with tempfile.TemporaryDirectory(prefix="bench_map.") as tmp:
+        runs = [
+            ("pipeline_1_process", {"workers": 1}),
+            (f"pipeline_{args.workers}_workers", {"workers": args.workers}),
+        ]
+        if args.dask:
+            runs.append(("pipeline_dask", {"dask": args.dask}))
+        for name, options in runs:
+            summary = run_map(
+                sampler,
+                evaluator,
+                Path(tmp) / f"{name}.parquet",
+                chunk_size=args.chunk_size,
+                progress=False,
+                **options,
+            )
+            results[f"{name}_configs_per_s"] = summary.configs_per_second
+            results[f"{name}_seconds"] = summary.seconds
+
+    if args.large:  # in a fresh process, so that its peak RSS is the large map's alone
+        argv = [
+            sys.executable,
+            __file__,
+            "--memory-run",
+            "--robot",
+            args.robot,
+            "--large",
+            str(args.large),
+            "--workers",
+            str(args.workers),
+            "--chunk-size",
+            str(args.chunk_size),
+            "--evaluator",
+            args.evaluator,
+        ]
+        argv += ["--rail", args.rail] if args.rail else []
+        argv += ["--tracemalloc"] if args.tracemalloc else []
+        child = subprocess.run(argv, capture_output=True, text=True, check=True)
+        results.update(json.loads(child.stdout.strip().splitlines()[-1]))
+
+    if args.json:
+        print(json.dumps(results))
+        return 0
+    width = max(map(len, results))
+    for key, value in results.items():
+        shown = f"{value:,.1f}" if isinstance(value, float) else str(value)
+        print(f"{key:<{width}}  {shown}")
+    speedup = results[f"pipeline_{args.workers}_workers_configs_per_s"]
+    print(
+        f"pipeline on {args.workers} workers / plain loop: "
+        f"{speedup / results['plain_loop_configs_per_s']:.2f}x"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,259 @@
+"""``railflex map``: the elastic error over a grid, a Sobol sample or a file of configurations.
+
+Writes one row per configuration to Parquet (or CSV for small maps): the joint positions,
+then the tool position and its elastic error (columns in :mod:`railflex.errormap`), and
+prints the largest, mean and 99th-percentile error norm in micrometres and the worst
+configuration. A run that is interrupted resumes when started again with the same arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import sys
+from pathlib import Path
+from typing import Any
+
+from railflex.cli.common import (
+    add_json_argument,
+    add_robot_arguments,
+    emit_json,
+    parse_range,
+    robot_from_args,
+)
+from railflex.errormap import (
+    DEFAULT_CHUNK_SIZE,
+    ChunkEvaluator,
+    FileSampler,
+    GridSampler,
+    JointSpace,
+    MapSummary,
+    RobotSpec,
+    Sampler,
+    SobolSampler,
+    check_output_path,
+    parse_grid_axis,
+    parse_hold,
+    parts_dir,
+    plot_error_map,
+    run_map,
+)
+from railflex.exceptions import ConfigurationError, RailflexError
+from railflex.robot import Robot
+
+METHODS = ("paper", "modal", "static")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "map",
+        help="elastic error over many configurations, to Parquet/CSV",
+        description=__doc__.splitlines()[0] if __doc__ else None,
+    )
+    add_robot_arguments(parser)
+    parser.add_argument(
+        "--compliance",
+        metavar="FILE",
+        help="compliance specification (TOML) of the joints and links",
+    )
+    parser.add_argument(
+        "--method", choices=METHODS, default="paper", help="error model (default paper)"
+    )
+    which = parser.add_mutually_exclusive_group(required=True)
+    which.add_argument(
+        "--grid",
+        metavar="JOINT=MIN:MAX:N",
+        nargs="+",
+        action="extend",
+        help="grid over these joints [rad, m for prismatic], first slowest; "
+        "the other joints stay at home or at --hold values",
+    )
+    which.add_argument(
+        "--samples",
+        metavar="N",
+        type=int,
+        help="N scrambled Sobol configurations over all joint limits",
+    )
+    which.add_argument(
+        "--from",
+        dest="from_file",
+        metavar="FILE",
+        help="configurations from a CSV or Parquet file, one column per joint",
+    )
+    parser.add_argument(
+        "--hold",
+        metavar="JOINT=VALUE",
+        nargs="+",
+        action="extend",
+        default=[],
+        help="positions of joints a --grid does not sweep",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="Sobol seed (default 0)")
+    parser.add_argument(
+        "--out", required=True, metavar="FILE", help="output .parquet (or .csv for small maps)"
+    )
+    parser.add_argument(
+        "--plot", metavar="FILE.png", help="heat map, histogram and worst configurations as a PNG"
+    )
+    parser.add_argument(
+        "--plot-axes",
+        metavar="X,Y",
+        help="heat-map coordinates: two joints or two of tool_x, tool_y, "
+        "tool_z (default: the two grid joints, else tool_x,tool_y)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="worker processes (default: the CPU count; 1: no pool)",
+    )
+    parser.add_argument(
+        "--dask", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS (tcp://HOST:8786)"
+    )
+    parser.add_argument(
+        "--chunk-size",
+        type=int,
+        default=DEFAULT_CHUNK_SIZE,
+        metavar="N",
+        help=f"configurations per chunk and row group (default {DEFAULT_CHUNK_SIZE})",
+    )
+    parser.add_argument(
+        "--restart",
+        action="store_true",
+        help="discard an unfinished run of other arguments at --out",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_json_argument(parser)
+    parser.set_defaults(run=run)
+
+
+def _make_evaluator(args: argparse.Namespace, robot: Robot) -> ChunkEvaluator:
+    """The chunk evaluator of ``--compliance`` and ``--method``.
+
+    PLACEHOLDER: the physics (railflex.compliance) does not exist yet; this is where it plugs
+    in. Return a picklable :class:`railflex.errormap.ChunkEvaluator` with the columns of
+    :data:`railflex.errormap.PHYSICS_COLUMNS` (build it from :func:`robot_spec` so that each
+    worker loads the robot once).
+    """
+    raise NotImplementedError("compliance layer")
+
+
+def robot_spec(args: argparse.Namespace) -> RobotSpec:
+    """The picklable description of the robot the command line names."""
+    robot = Path(str(args.robot)).expanduser()
+    name = str(robot.resolve()) if robot.is_file() else str(args.robot)  # workers may cd
+    return RobotSpec(name, args.rail, parse_range(args.travel, "--travel"), args.tool)
+
+
+def make_sampler(args: argparse.Namespace, space: JointSpace) -> Sampler:
+    if args.grid:
+        hold = dict(parse_hold(h) for h in args.hold)
+        return GridSampler(space, [parse_grid_axis(g) for g in args.grid], hold)
+    if args.hold:
+        raise ConfigurationError("--hold goes with --grid (Sobol and file samples set every joint)")
+    if args.samples is not None:
+        return SobolSampler(space, args.samples, args.seed)
+    return FileSampler(space, args.from_file)
+
+
+def _plot_axes(args: argparse.Namespace) -> tuple[str, str]:
+    if args.plot_axes:
+        parts = [p.strip() for p in args.plot_axes.split(",")]
+        if len(parts) != 2 or not all(parts):
+            raise RailflexError(f"--plot-axes {args.plot_axes!r} is not X,Y, e.g. tool_x,tool_z")
+        return parts[0], parts[1]
+    if args.grid and len(args.grid) == 2:
+        first, second = (parse_grid_axis(g).joint for g in args.grid)
+        return first, second
+    return "tool_x", "tool_y"
+
+
+def _file_digest(path: str | None) -> str | None:
+    """SHA-256 of a --compliance file (part of the resume check); None for a preset name."""
+    if path is None or not Path(path).is_file():
+        return None  # a preset (paper, physical, auto) or missing: the evaluator will say
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as exc:
+        raise RailflexError(f"cannot read --compliance {path}: {exc.strerror or exc}") from exc
+
+
+def run(args: argparse.Namespace) -> int:
+    check_output_path(args.out)
+    if args.plot:
+        check_output_path(args.plot, {".png": "png"})
+    if args.workers is not None and args.workers < 1:
+        raise ConfigurationError(f"--workers {args.workers} must be >= 1")
+    robot = robot_from_args(args)
+    space = JointSpace.from_robot(robot)
+    sampler = make_sampler(args, space)
+    axes = _plot_axes(args) if args.plot else None
+    evaluator = _make_evaluator(args, robot)
+    run_options: dict[str, Any] = {
+        "robot": str(args.robot),
+        "rail": args.rail,
+        "travel": args.travel,
+        "tool": robot.tool_frame,
+        "method": args.method,
+        "compliance": args.compliance,
+        "compliance_sha256": _file_digest(args.compliance),
+    }
+    try:
+        summary = run_map(
+            sampler,
+            evaluator,
+            args.out,
+            chunk_size=args.chunk_size,
+            workers=args.workers,
+            dask=args.dask,
+            progress=False if args.no_progress else None,
+            restart=args.restart,
+            key=run_options,
+            metadata={"railflex.run": run_options},
+        )
+    except KeyboardInterrupt:
+        print(
+            f"railflex map: the finished chunks are kept in {parts_dir(Path(args.out))}; "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        raise
+    if args.plot:
+        assert axes is not None
+        plot_error_map(
+            args.out, args.plot, axes=axes, title=f"{robot.name}: elastic error ({args.method})"
+        )
+    if args.json:
+        payload = summary.to_dict()
+        payload.update(robot=robot.name, tool_frame=robot.tool_frame, plot=args.plot)
+        emit_json(payload)
+        return 0
+    _print_summary(summary, space, robot, args)
+    return 0
+
+
+def _print_summary(
+    summary: MapSummary, space: JointSpace, robot: Robot, args: argparse.Namespace
+) -> None:
+    resumed = f", {summary.rows_resumed} resumed" if summary.rows_resumed else ""
+    print(
+        f"map of {robot.name} ({args.method}): {summary.rows} configurations{resumed}, "
+        f"{summary.seconds:.2f} s, {summary.configs_per_second:,.0f} configurations/s"
+    )
+    top, mean, p99 = summary.error_norm_max_m, summary.error_norm_mean_m, summary.error_norm_p99_m
+    if top is None or mean is None or p99 is None:
+        print("error norm: no finite value")
+    else:
+        um = 1e6
+        print(f"error norm [µm]: max {top * um:.4g}, mean {mean * um:.4g}, p99 {p99 * um:.4g}")
+        q = ", ".join(
+            f"{n}={v:.4g} {u}"
+            for n, v, u in zip(space.names, summary.worst_q or [], space.units, strict=True)
+        )
+        print(f"worst (row {summary.worst_row}): {q}")
+    if summary.nonfinite_rows:
+        print(
+            f"{summary.nonfinite_rows} configurations without a finite error "
+            "(left out of the statistics)"
+        )
+    print(f"written: {args.out}" + (f", plot: {args.plot}" if args.plot else ""))

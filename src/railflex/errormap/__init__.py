@@ -1,0 +1,87 @@
+"""Workspace error maps: evaluate a robot's elastic error over many configurations.
+
+A map is three pluggable pieces:
+
+- a **sampler** (:mod:`~railflex.errormap.sampling`): a grid over chosen joints, a seeded
+  Sobol sample over all joint limits, or configurations read from a CSV/Parquet file, made
+  lazily chunk by chunk;
+- a **chunk evaluator** (:class:`ChunkEvaluator`): joint positions (N, nv) -> result columns,
+  picklable, run in worker processes or on Dask workers (the physics lives in
+  ``railflex.compliance``);
+- the **runner** (:func:`run_map`): chunks through a process pool or a Dask cluster,
+  streamed in order into Parquet (one row group per chunk) or CSV, resumable after a kill,
+  with a streaming :class:`MapSummary`; :func:`plot_error_map` draws the result.
+
+Columns of a map file, in order:
+
+- one ``float64`` column per joint, named by the joint, model order (root first, the rail
+  first when mounted): the joint position [rad] for revolute and continuous joints, [m] for
+  prismatic joints;
+- then the evaluator's columns. Those of the compliance layer (:data:`PHYSICS_COLUMNS`):
+
+  ======================  =======  ====================================================
+  ``tool_x_m``            float64  tool frame origin in the world, x [m]
+  ``tool_y_m``            float64  ... y [m]
+  ``tool_z_m``            float64  ... z [m]
+  ``error_x_m``           float64  elastic displacement of the tool origin, world x [m]
+  ``error_y_m``           float64  ... world y [m]
+  ``error_z_m``           float64  ... world z [m]
+  ``error_norm_m``        float64  norm of (error_x_m, error_y_m, error_z_m) [m]
+  ``rotation_error_rad``  float64  angle of the elastic rotation of the tool frame [rad]
+  ``omega_min_rad_s``     float64  lowest natural angular frequency [rad/s]
+  ``dominant_element``    string   the compliant element that contributes most
+  ======================  =======  ====================================================
+
+Parquet files carry schema metadata: ``railflex.version``, ``railflex.joint_names`` and
+``railflex.joint_units`` (JSON), ``railflex.sampler`` (JSON), ``railflex.chunk_size``, and what
+the caller adds (the command line adds ``railflex.run``).
+"""
+
+from railflex.errormap.evaluator import (
+    PHYSICS_COLUMNS,
+    ChunkEvaluator,
+    RobotSpec,
+    evaluate_chunk,
+    output_schema,
+)
+from railflex.errormap.plot import plot_error_map
+from railflex.errormap.runner import DEFAULT_CHUNK_SIZE, connect_dask, run_map
+from railflex.errormap.sampling import (
+    FileSampler,
+    GridAxis,
+    GridSampler,
+    JointSpace,
+    Sampler,
+    SobolSampler,
+    parse_grid_axis,
+    parse_hold,
+)
+from railflex.errormap.store import check_output_path, partial_path, parts_dir
+from railflex.errormap.summary import MapSummary, SummaryAccumulator, summarize, worst_rows
+
+__all__ = [
+    "DEFAULT_CHUNK_SIZE",
+    "PHYSICS_COLUMNS",
+    "ChunkEvaluator",
+    "FileSampler",
+    "GridAxis",
+    "GridSampler",
+    "JointSpace",
+    "MapSummary",
+    "RobotSpec",
+    "Sampler",
+    "SobolSampler",
+    "SummaryAccumulator",
+    "check_output_path",
+    "connect_dask",
+    "evaluate_chunk",
+    "output_schema",
+    "parse_grid_axis",
+    "parse_hold",
+    "partial_path",
+    "parts_dir",
+    "plot_error_map",
+    "run_map",
+    "summarize",
+    "worst_rows",
+]
