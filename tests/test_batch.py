@@ -1,0 +1,327 @@
+"""railflex.compliance.batch: evaluate_batch against analyze, the chunk evaluator, Jacobi."""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import pickle
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pinocchio as pin
+import pyarrow as pa
+import pytest
+
+from railflex.compliance import ElasticModel, analyze, auto_spec, preset
+from railflex.compliance.batch import (
+    BATCH_COLUMNS,
+    PhysicsEvaluator,
+    evaluate_batch,
+    evaluator_from_args,
+    jacobi_eigh,
+    log3_norm,
+    solve_modes_batch,
+)
+from railflex.compliance.modal import solve_modes
+from railflex.exceptions import ConfigurationError, RailflexError, SingularMassMatrixError
+from railflex.robot import load_robot
+
+RTOL = 1e-12
+#: For the paths that are not analyze's arithmetic (WORLD crba, Jacobi): see assert_agrees.
+APPROX_RTOL = 1e-11
+N_CONFIGS = 200
+
+
+@pytest.fixture(scope="module")
+def models() -> dict[str, ElasticModel]:
+    arm = load_robot("rail_arm")
+    ur5 = load_robot("ur5", rail="x")
+    given = preset("paper").given_inertia_kg_m2
+    assert given is not None
+    return {
+        "physical": ElasticModel(arm, preset("physical")),
+        "paper": ElasticModel(arm, preset("paper")),
+        "physical_given_j": ElasticModel(arm, preset("physical").with_inertia(list(given))),
+        "ur5_auto": ElasticModel(ur5, auto_spec(ur5.model, ur5.tool_frame, radius_m=0.03)),
+    }
+
+
+def random_positions(elastic: ElasticModel, n: int = N_CONFIGS, seed: int = 7) -> np.ndarray:
+    robot = elastic.robot
+    lo = np.maximum(robot.lower_limits, -np.pi)
+    hi = np.minimum(robot.upper_limits, np.pi)
+    return np.random.default_rng(seed).uniform(lo, hi, size=(n, robot.nv))
+
+
+def assert_agrees(
+    elastic: ElasticModel,
+    positions: np.ndarray,
+    out: dict[str, np.ndarray],
+    method: str,
+    load_n: np.ndarray | None = None,
+    position_ulps: float = 0.0,
+    rtol: float = RTOL,
+) -> None:
+    """Each row equals analyze at that configuration to RTOL (absolute floor RTOL * max|e|).
+
+    ``position_ulps``: for a path that is not analyze's arithmetic bit for bit (M from the
+    WORLD crba, the Jacobi eigensolver), the error e = p(q + dtheta) - p(q) also gets a floor
+    of that many roundings of the tool position, eps |p|: a difference of two positions of
+    about 1 m cannot be closer than that, which is 1e-12 of a 0.2 mm error. ``rtol``: such
+    a path also perturbs M at rounding (5e-15 relative), and the modes of the graded S M S
+    move by up to ~2e-12 relative under that; analyze's own modal result is no more exact.
+    """
+    robot = elastic.robot
+    for i, x in enumerate(positions):
+        ref = analyze(elastic, x, method, load_n)
+        q = robot.q_from_positions(x)
+        tool = elastic.tool_pose(q).translation
+        got_tool = np.array([out[f"tool_{c}_m"][i] for c in "xyz"])
+        np.testing.assert_allclose(got_tool, tool, rtol=rtol, atol=rtol * np.abs(tool).max())
+        err = ref.error.position_m
+        got_err = np.array([out[f"error_{c}_m"][i] for c in "xyz"])
+        floor = position_ulps * np.finfo(float).eps * np.abs(tool).max()
+        np.testing.assert_allclose(got_err, err, rtol=rtol, atol=rtol * np.abs(err).max() + floor)
+        np.testing.assert_allclose(out["error_norm_m"][i], ref.error.norm_m, rtol=rtol, atol=floor)
+        np.testing.assert_allclose(
+            out["rotation_error_rad"][i],
+            np.linalg.norm(ref.error.rotation_rad),
+            rtol=rtol,
+            atol=floor,  # [rad] per [m] of lever: the same rounding, at unit length
+        )
+        np.testing.assert_allclose(out["omega_min_rad_s"][i], ref.omega_rad_s.min(), rtol=rtol)
+        # Dominant element: analyze's argmax, or an element that ties with it to rounding
+        # (the paper's method moves every prismatic element's tip by the same distance).
+        jac = elastic.elastic_jacobian(q)[:3]
+        contribution = np.linalg.norm(jac * ref.dtheta_rad, axis=0)
+        chosen = int(out["dominant_element"][i])
+        assert contribution[chosen] >= contribution.max() * (1 - 1e-12), (
+            i,
+            chosen,
+            ref.dominant_element(),
+            contribution,
+        )
+
+
+CASES = [
+    ("physical", "paper"),
+    ("physical", "modal"),
+    ("physical", "static"),
+    ("paper", "paper"),
+    ("physical_given_j", "paper"),
+    ("physical_given_j", "modal"),
+    ("physical_given_j", "static"),
+    ("ur5_auto", "paper"),
+    ("ur5_auto", "modal"),
+    ("ur5_auto", "static"),
+]
+
+
+@pytest.mark.parametrize("convention", ["world", "local"])
+@pytest.mark.parametrize(("case", "method"), CASES)
+def test_agrees_with_analyze(models, case, method, convention):
+    elastic = models[case]
+    positions = random_positions(elastic)
+    out = evaluate_batch(elastic, positions, method, convention=convention)
+    if convention == "local":
+        assert_agrees(elastic, positions, out, method)
+    else:
+        assert_agrees(elastic, positions, out, method, position_ulps=4, rtol=APPROX_RTOL)
+
+
+@pytest.mark.parametrize("case", ["physical", "ur5_auto"])
+def test_modal_with_jacobi_agrees_with_analyze(models, case):
+    elastic = models[case]
+    positions = random_positions(elastic, seed=11)
+    out = evaluate_batch(elastic, positions, "modal", solver="jacobi")
+    assert_agrees(elastic, positions, out, "modal", position_ulps=4, rtol=APPROX_RTOL)
+
+
+def test_local_lapack_modal_is_analyze_bit_for_bit(models):
+    elastic = models["physical"]
+    positions = random_positions(elastic, n=50)
+    out = evaluate_batch(elastic, positions, "modal", convention="local", solver="lapack")
+    for i, x in enumerate(positions):
+        ref = analyze(elastic, x, "modal").error.position_m
+        got = [out[f"error_{c}_m"][i] for c in "xyz"]
+        np.testing.assert_array_equal(got, ref)
+
+
+@pytest.mark.parametrize("case", ["physical", "ur5_auto"])
+def test_static_with_tool_load(models, case):
+    elastic = models[case]
+    positions = random_positions(elastic, n=50, seed=3)
+    load = np.array([10.0, -20.0, -50.0])
+    out = evaluate_batch(elastic, positions, "static", load_n=load)
+    assert_agrees(elastic, positions, out, "static", load)
+
+
+def test_more_configurations_than_a_block(models, monkeypatch):
+    import railflex.compliance.batch as batch
+
+    elastic = models["physical"]
+    positions = random_positions(elastic, n=70, seed=5)
+    whole = evaluate_batch(elastic, positions, "modal")
+    monkeypatch.setattr(batch, "BLOCK", 16)
+    blocked = evaluate_batch(elastic, positions, "modal")
+    for name in BATCH_COLUMNS:
+        np.testing.assert_array_equal(blocked[name], whole[name])
+
+
+def test_shapes_and_types(models):
+    elastic = models["physical"]
+    for n in (0, 1, 5):
+        out = evaluate_batch(elastic, random_positions(elastic, n=n), "modal")
+        assert list(out) == list(BATCH_COLUMNS)
+        for name, values in out.items():
+            assert values.shape == (n,), name
+            expected = np.int32 if name == "dominant_element" else np.float64
+            assert values.dtype == expected, name
+
+
+def test_bad_input(models):
+    elastic = models["physical"]
+    with pytest.raises(ConfigurationError, match=r"shape \(N, 7\)"):
+        evaluate_batch(elastic, np.zeros((3, 6)), "modal")
+    with pytest.raises(ConfigurationError, match="finite"):
+        evaluate_batch(elastic, np.full((2, 7), np.nan), "modal")
+    with pytest.raises(RailflexError, match="unknown method"):
+        evaluate_batch(elastic, np.zeros((2, 7)), "exact")
+    with pytest.raises(RailflexError, match="eigensolver"):
+        evaluate_batch(elastic, np.zeros((2, 7)), "modal", solver="qr")
+
+
+@pytest.mark.parametrize("method", ["paper", "modal", "static"])
+def test_singular_mass_matrix_raises_as_analyze(models, method):
+    """The paper preset's elements 1 and 2 coincide: M(q) from the model is singular."""
+    elastic = ElasticModel(models["paper"].robot, preset("paper").with_inertia(None))
+    positions = random_positions(elastic, n=4)
+    with pytest.raises(SingularMassMatrixError) as ref:
+        analyze(elastic, positions[0], method)
+    with pytest.raises(SingularMassMatrixError) as got:
+        evaluate_batch(elastic, positions, method)
+    assert str(got.value) == str(ref.value)
+
+
+def test_jacobi_matches_lapack_on_graded_matrices():
+    rng = np.random.default_rng(0)
+    a = rng.standard_normal((64, 7, 7))
+    spd = a @ np.swapaxes(a, 1, 2) + 0.1 * np.eye(7)
+    scale = np.logspace(0, -5, 7)  # graded, like S M S
+    graded = spd * scale[:, None] * scale[None, :]
+    w, v = jacobi_eigh(graded)
+    w_ref, _ = np.linalg.eigh(graded)
+    np.testing.assert_allclose(w, w_ref, rtol=1e-9, atol=1e-15 * np.abs(w_ref).max())
+    np.testing.assert_allclose(
+        v @ np.swapaxes(v, 1, 2), np.broadcast_to(np.eye(7), v.shape), atol=1e-13
+    )
+    recon = v @ (w[:, :, None] * np.swapaxes(v, 1, 2))
+    np.testing.assert_allclose(recon, graded, atol=1e-14 * np.abs(graded).max())
+
+
+def test_solve_modes_batch_matches_solve_modes():
+    rng = np.random.default_rng(1)
+    a = rng.standard_normal((10, 5, 5))
+    mass = a @ np.swapaxes(a, 1, 2) + np.eye(5)
+    kappa = rng.uniform(1e3, 1e6, 5)
+    for solver in ("lapack", "jacobi"):
+        got = solve_modes_batch(kappa, mass, solver)
+        for i in range(10):
+            ref = solve_modes(kappa, mass[i])
+            np.testing.assert_allclose(got.omega_rad_s[i], ref.omega_rad_s, rtol=1e-12)
+            # modes up to sign
+            signs = np.sign(np.sum(got.modes[i] * ref.modes, axis=0))
+            np.testing.assert_allclose(got.modes[i] * signs, ref.modes, rtol=1e-9, atol=1e-12)
+
+
+def test_log3_norm_matches_pinocchio():
+    rng = np.random.default_rng(2)
+    angles = np.concatenate([rng.uniform(0, np.pi, 40), [0.0, 1e-9, 1e-4, np.pi - 1e-7, np.pi]])
+    axes = rng.standard_normal((len(angles), 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    rotations = np.array([pin.exp3(a * w) for a, w in zip(angles, axes, strict=True)])
+    got = log3_norm(rotations)
+    ref = [np.linalg.norm(pin.log3(r)) for r in rotations]
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-15)
+
+
+# -- the chunk evaluator -------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def evaluator() -> PhysicsEvaluator:
+    return PhysicsEvaluator(robot="rail_arm", spec=preset("physical"), method="modal")
+
+
+def test_evaluator_columns_are_the_map_columns(evaluator):
+    from railflex.errormap import PHYSICS_COLUMNS
+
+    assert evaluator.columns() == list(PHYSICS_COLUMNS)
+    numeric = PhysicsEvaluator("rail_arm", preset("physical"), element_names=False)
+    assert numeric.columns()[-1] == ("dominant_element", pa.int32())
+
+
+def test_evaluator_output(evaluator, models):
+    positions = random_positions(models["physical"], n=20)
+    out = evaluator(positions)
+    ref = evaluate_batch(models["physical"], positions, "modal")
+    assert set(out) == {name for name, _ in evaluator.columns()}
+    np.testing.assert_allclose(out["error_norm_m"], ref["error_norm_m"], rtol=0)
+    names = preset("physical").names
+    assert list(out["dominant_element"]) == [names[i] for i in ref["dominant_element"]]
+
+
+def test_evaluator_builds_a_table(evaluator, models):
+    from railflex.errormap.evaluator import evaluate_chunk, output_schema
+
+    schema = output_schema(models["physical"].robot.joint_names, evaluator)
+    table = evaluate_chunk(evaluator, schema, random_positions(models["physical"], n=8))
+    assert table.num_rows == 8
+    assert table.schema == schema
+
+
+def test_evaluator_pickles_without_models(evaluator, models):
+    evaluator(random_positions(models["physical"], n=2))  # fill the per-process cache
+    blob = pickle.dumps(evaluator)
+    assert b"pinocchio" not in blob
+    again = pickle.loads(blob)
+    assert again == evaluator
+    positions = random_positions(models["physical"], n=10)
+    np.testing.assert_array_equal(again(positions)["error_x_m"], evaluator(positions)["error_x_m"])
+
+
+def test_evaluator_in_a_fresh_process(evaluator, models):
+    positions = random_positions(models["physical"], n=30, seed=9)
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(1, mp_context=context) as pool:
+        remote = pool.submit(evaluator, positions).result(timeout=120)
+    local = evaluator(positions)
+    for name in BATCH_COLUMNS:
+        np.testing.assert_array_equal(remote[name], local[name])
+
+
+def test_evaluator_fingerprint_is_json(evaluator):
+    import json
+
+    from railflex.errormap.evaluator import evaluator_fingerprint
+
+    json.dumps(evaluator.fingerprint())
+    other = PhysicsEvaluator("rail_arm", preset("physical"), method="paper")
+    assert evaluator_fingerprint(evaluator) != evaluator_fingerprint(other)
+
+
+def test_evaluator_rejects_unknown_method():
+    with pytest.raises(RailflexError, match="unknown method"):
+        PhysicsEvaluator("rail_arm", preset("physical"), method="exact")
+
+
+def test_evaluator_from_args():
+    args = argparse.Namespace(robot="ur5", rail="x", travel="0:2", method="static", load="0,0,-10")
+    ev = evaluator_from_args(args)
+    assert ev.robot == "ur5" and ev.rail == "x" and ev.travel_m == (0.0, 2.0)
+    assert ev.method == "static" and ev.load_n == (0.0, 0.0, -10.0)
+    assert ev.spec.name == "auto"
+    out = ev(np.zeros((3, 7)))
+    assert out["error_norm_m"].shape == (3,)
+    arm = evaluator_from_args(argparse.Namespace(method="paper"))
+    assert arm.spec.name == preset("paper").name
