@@ -641,6 +641,53 @@ def evaluator_from_args(args: argparse.Namespace, robot: Any = None) -> PhysicsE
     )
 
 
+# -- plugs for scripts/bench_map.py (--evaluator MODULE:FACTORY, --baseline MODULE:FUNC) ----
+
+
+def map_evaluator(robot_spec: Any, method: str = "modal", **options: Any) -> PhysicsEvaluator:
+    """The evaluator of a :class:`railflex.errormap.RobotSpec`, with the command line's
+    default compliance (the bundled arm: ``paper`` preset for ``paper``, ``physical``
+    otherwise; any other robot: ``auto``)."""
+    lo, hi = robot_spec.travel_m
+    args = argparse.Namespace(
+        robot=robot_spec.robot,
+        rail=robot_spec.rail,
+        travel=f"{lo}:{hi}",
+        tool=robot_spec.tool,
+        method=method,
+    )
+    evaluator = evaluator_from_args(args)
+    if robot_spec.package_dirs or options:
+        from dataclasses import replace
+
+        evaluator = replace(evaluator, package_dirs=tuple(robot_spec.package_dirs), **options)
+    return evaluator
+
+
+def paper_evaluator(robot_spec: Any) -> PhysicsEvaluator:
+    return map_evaluator(robot_spec, "paper")
+
+
+def modal_evaluator(robot_spec: Any) -> PhysicsEvaluator:
+    return map_evaluator(robot_spec, "modal")
+
+
+def static_evaluator(robot_spec: Any) -> PhysicsEvaluator:
+    return map_evaluator(robot_spec, "static")
+
+
+def paper_baseline(robot_spec: Any, positions: np.ndarray) -> np.ndarray:
+    return plain_loop(map_evaluator(robot_spec, "paper").elastic_model(), positions, "paper")
+
+
+def modal_baseline(robot_spec: Any, positions: np.ndarray) -> np.ndarray:
+    return plain_loop(map_evaluator(robot_spec, "modal").elastic_model(), positions, "modal")
+
+
+def static_baseline(robot_spec: Any, positions: np.ndarray) -> np.ndarray:
+    return plain_loop(map_evaluator(robot_spec, "static").elastic_model(), positions, "static")
+
+
 # -- benchmark ------------------------------------------------------------------------------
 
 
@@ -662,9 +709,12 @@ def plain_loop(elastic: ElasticModel, positions: np.ndarray, method: str) -> np.
         if method == "paper" and given is not None:
             dtheta = paper_max_deviation(paper_frequencies(kappa, given), dtheta0, rate0)
         else:
-            mass = pin.crba(model, data, q)[np.ix_(idx, idx)] * np.outer(
-                elastic.scale, elastic.scale
-            )
+            if given is not None:
+                mass = np.diag(given)
+            else:
+                mass = pin.crba(model, data, q)[np.ix_(idx, idx)] * np.outer(
+                    elastic.scale, elastic.scale
+                )
             if method == "paper":
                 dtheta = paper_max_deviation(
                     paper_frequencies(kappa, np.diag(mass)), dtheta0, rate0
@@ -721,6 +771,7 @@ def benchmark(
     single = min(chunk, n) / (time.perf_counter() - start)
     chunks = [positions[s : s + chunk] for s in range(0, n, chunk)]
     pooled = _pool_rate(evaluator, chunks, workers) if workers > 1 else single
+    plain_loop(elastic, positions[:20], evaluator.method)  # warm up (imports scipy)
     start = time.perf_counter()
     plain_loop(elastic, positions[:n_plain], evaluator.method)
     plain = n_plain / (time.perf_counter() - start)

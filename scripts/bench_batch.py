@@ -1,0 +1,83 @@
+"""Benchmark of railflex.compliance.batch: configurations/s per method, against a plain loop.
+
+For each method: :func:`~railflex.compliance.batch.evaluate_batch` (through the picklable
+``PhysicsEvaluator``) in this process and on a pool of ``--workers`` processes, and the plain
+per-configuration loop (crba, ``scipy.linalg.eigh(K, M)``, FK at q and at q + dtheta) in this
+process, all in the same run on the same random configurations, and the ratios.
+
+    python scripts/bench_batch.py                      # rail arm, 200k configurations
+    python scripts/bench_batch.py ur5 --rail x --json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import replace
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("robot", nargs="?", default="rail_arm")
+    parser.add_argument("--rail", default=None)
+    parser.add_argument("--travel", default="0:1", metavar="MIN:MAX")
+    parser.add_argument("--tool", default=None)
+    parser.add_argument("--methods", default="paper,modal,static")
+    parser.add_argument("-n", "--configurations", type=int, default=200_000)
+    parser.add_argument("--plain", type=int, default=5_000, help="configurations of the loop")
+    parser.add_argument("--chunk", type=int, default=20_000)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument(
+        "--conventions", default="local,world", help="crba conventions to time (local,world)"
+    )
+    parser.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    args = parser.parse_args(argv)
+
+    from railflex.compliance.batch import benchmark, evaluator_from_args
+
+    rows = []
+    for method in args.methods.split(","):
+        base = evaluator_from_args(
+            argparse.Namespace(
+                robot=args.robot, rail=args.rail, travel=args.travel, tool=args.tool, method=method
+            )
+        )
+        conventions = args.conventions.split(",")
+        needs_crba = method != "paper" or not base.spec.has_given_inertia
+        for convention in conventions if needs_crba else conventions[:1]:
+            evaluator = replace(base, convention=convention)
+            result = benchmark(
+                evaluator,
+                n=args.configurations,
+                n_plain=args.plain,
+                chunk=args.chunk,
+                workers=args.workers,
+            )
+            row = {
+                "method": method,
+                "compliance": base.spec.name,
+                "convention": convention if needs_crba else "-",
+                **result,
+            }
+            rows.append(row)
+            if not args.json:
+                pooled = result[f"batch_{args.workers}_processes"]
+                print(
+                    f"{method:6s} {row['compliance']:8s} crba {row['convention']:5s}  "
+                    f"batch 1 process {result['batch_1_process']:>10,.0f}/s   "
+                    f"{args.workers} processes {pooled:>10,.0f}/s   "
+                    f"plain loop {result['plain_loop_1_process']:>8,.0f}/s   "
+                    f"ratio {result['ratio_1_process']:5.1f}x (1 process), "
+                    f"{pooled / result['plain_loop_1_process']:5.1f}x ({args.workers} vs 1)",
+                    flush=True,
+                )
+    if args.json:
+        json.dump({"robot": args.robot, "rail": args.rail, "rows": rows}, sys.stdout)
+        sys.stdout.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
