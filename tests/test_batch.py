@@ -325,3 +325,31 @@ def test_evaluator_from_args():
     assert out["error_norm_m"].shape == (3,)
     arm = evaluator_from_args(argparse.Namespace(method="paper"))
     assert arm.spec.name == preset("paper").name
+
+
+def test_bench_map_plugs():
+    from railflex.compliance.batch import modal_baseline, paper_evaluator
+    from railflex.errormap import RobotSpec
+
+    spec = RobotSpec("rail_arm")
+    ev = paper_evaluator(spec)
+    assert ev.method == "paper" and ev.spec.has_given_inertia
+    positions = np.zeros((2, 7))
+    assert modal_baseline(spec, positions).shape == (2,)
+
+
+def test_bench_script_runs(capsys):
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "bench_batch.py"
+    module_spec = importlib.util.spec_from_file_location("bench_batch", path)
+    assert module_spec is not None and module_spec.loader is not None
+    bench = importlib.util.module_from_spec(module_spec)
+    module_spec.loader.exec_module(bench)
+    argv = ["-n", "300", "--plain", "30", "--chunk", "100", "--workers", "1", "--json"]
+    assert bench.main([*argv, "--methods", "paper,modal"]) == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert [r["method"] for r in rows] == ["paper", "modal", "modal"]
+    assert all(r["batch_1_process"] > 0 and r["plain_loop_1_process"] > 0 for r in rows)

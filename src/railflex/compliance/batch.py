@@ -8,13 +8,21 @@ the error is the small difference of two tool positions, p(q + dtheta) - p(q), a
 them, so a different rounding of p alone would change it at 1e-12 relative) and does
 everything else for the whole batch in numpy:
 
-- one ``crba`` per configuration gives M(q) (and, in the WORLD convention, the joint
-  placements and world-frame joint Jacobians), one ``forwardKinematics`` at q + dtheta the
-  deflected pose; ``computeJointJacobians`` replaces crba when M is not needed (the paper's
-  method with J_e given, where dtheta is the same for every q);
-- the eigenproblem K phi = omega^2 M phi by a batched cyclic Jacobi on S M S (S = K^-1/2),
-  the bound, the LOCAL_WORLD_ALIGNED elastic Jacobian, the log3 of the rotation error and
-  the dominant element are array operations over the batch.
+- one ``crba`` per configuration gives M(q) (analyze's LOCAL convention by default, then
+  ``computeJointJacobians``; or one WORLD-convention crba, which also leaves the joint
+  placements and world Jacobians in data), ``getFrameJacobian`` the tool's
+  LOCAL_WORLD_ALIGNED Jacobian, one ``forwardKinematics`` at q + dtheta the deflected pose;
+  ``computeJointJacobians`` alone when M is not needed (J_e given: M = diag(J) is the same
+  for every q, so are the modes and, for the paper's method and the modal bound, dtheta);
+- the eigenproblem of S M S (S = K^-1/2) by numpy's batched LAPACK eigh (the routine analyze
+  uses, so the default path is analyze's arithmetic bit for bit), or by a batched cyclic
+  Jacobi (``solver="jacobi"``: more accurate on the graded S M S, but slower here: it needs
+  four sweeps), the bound, the log3 of the rotation error and the dominant element are
+  array operations over the batch.
+
+Measured on the 2-core machine (14-dof augmented rail arm, per process): crba about 3-4 us,
+LAPACK eigh about 4-5 us per 7x7 matrix, Jacobi 10-17 us; scripts/bench_batch.py prints
+the throughputs.
 
 :class:`PhysicsEvaluator` wraps it as the picklable chunk evaluator of
 :mod:`railflex.errormap`; :func:`benchmark` times it against a plain per-configuration loop.
