@@ -449,10 +449,52 @@ def _cli(argv: list[str]) -> argparse.Namespace:
     return parser.parse_args(["map", *argv])
 
 
-def test_cli_placeholder_evaluator(tmp_path: Path) -> None:
-    args = _cli(["--grid", "yaw1=0:1:3", "--out", str(tmp_path / "m.parquet")])
-    with pytest.raises(NotImplementedError, match="compliance layer"):
-        args.run(args)
+@pytest.mark.parametrize("method", ["paper", "modal", "static"])
+def test_cli_map_physics_agrees_with_analyze(tmp_path: Path, capsys, method: str) -> None:
+    """``railflex map`` rows are ``railflex analyze`` at each configuration (1e-12 relative)."""
+    import json
+
+    from railflex.cli import main
+    from railflex.compliance import ElasticModel, analyze, preset
+    from railflex.robot import load_robot
+
+    out = tmp_path / "m.parquet"
+    argv = [
+        "map",
+        "--method",
+        method,
+        "--grid",
+        "yaw2=-1:1:3",
+        "pitch1=-0.5:0.5:2",
+        "--hold",
+        "rail=0.4",
+        "pitch2=0.7",
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--no-progress",
+        "--json",
+    ]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["rows"] == 6
+    table = pq.read_table(out).to_pydict()
+    robot = load_robot("rail_arm")
+    elastic = ElasticModel(robot, preset("paper" if method == "paper" else "physical"))
+    names = robot.joint_names
+    worst = 0.0
+    for i in range(6):
+        x = np.array([table[n][i] for n in names])
+        ref = analyze(elastic, x, method)
+        got = np.array([table[f"error_{c}_m"][i] for c in "xyz"])
+        np.testing.assert_allclose(
+            got, ref.error.position_m, rtol=1e-12, atol=1e-12 * np.abs(ref.error.position_m).max()
+        )
+        np.testing.assert_allclose(table["error_norm_m"][i], ref.error.norm_m, rtol=1e-12)
+        np.testing.assert_allclose(table["omega_min_rad_s"][i], ref.omega_rad_s.min(), rtol=1e-12)
+        worst = max(worst, ref.error.norm_m)
+    np.testing.assert_allclose(summary["error_norm_max_m"], worst, rtol=1e-12)
 
 
 def test_cli_map_json_and_text(tmp_path, monkeypatch, capsys) -> None:

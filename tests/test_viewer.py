@@ -510,10 +510,8 @@ def test_sigterm_stops_the_server(tmp_path: Path) -> None:
 
 
 def _main(monkeypatch: pytest.MonkeyPatch, argv: list[str]) -> int:
-    """``railflex view ...`` through the real command line (view is not registered yet)."""
-    from railflex.cli import fk, info, view
-
-    monkeypatch.setattr(cli, "_commands", lambda: [info, fk, view])
+    """``railflex view ...`` through the real command line."""
+    del monkeypatch
     return cli.main(["view", *argv])
 
 
@@ -618,7 +616,35 @@ def test_cli_bounded_server_run(
     assert _main(monkeypatch, ["--no-browser", "--duration", "0.5"]) == 0
     assert time.monotonic() - start < 30
     out = capsys.readouterr().out
-    assert "view at http://127.0.0.1:" in out and "placeholder" in out
+    assert "view at http://127.0.0.1:" in out and "tool error" in out
     assert set(_zmqserver_children()) <= before
     assert _main(monkeypatch, ["--no-browser", "--duration", "-1"]) == 2
     assert "--duration" in capsys.readouterr().err
+
+
+def test_cli_ghost_is_the_compliance_deflection(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """The printed and drawn error is the one ``railflex analyze`` reports."""
+    import json
+
+    assert cli.main(["analyze", "--json"]) == 0
+    expected_um = json.loads(capsys.readouterr().out)["tool_error_norm_m"] * 1e6
+    html = tmp_path / "scene.html"
+    assert _main(monkeypatch, ["--html", str(html)]) == 0
+    out = capsys.readouterr().out
+    assert f"tool error {expected_um:.4g} µm" in out
+    assert "deflection drawn x 20" in out  # auto scale: a round factor
+    assert f"tool error {expected_um:.4g} &micro;m" in html.read_text()
+
+
+def test_cli_animate_and_mode(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    for extra in (["--animate"], ["--mode", "3"], ["--mode", "1", "--method", "paper"]):
+        html = tmp_path / "anim.html"
+        assert _main(monkeypatch, [*extra, "--html", str(html)]) == 0
+        assert "playing the" in capsys.readouterr().out
+        assert "animation" in html.read_text().lower()
+    assert _main(monkeypatch, ["--mode", "8", "--html", str(tmp_path / "x.html")]) == 2
+    assert "valid modes: 1 to 7" in capsys.readouterr().err

@@ -238,8 +238,10 @@ class SceneView:
         nominal_rgba: Sequence[float] | None = DEFAULT_NOMINAL_RGBA,
         open_server: bool = True,
         zmq_url: str | None = None,
+        tool_error_m: np.ndarray | None = None,
     ):
         self.scale = _positive(scale, "scale")
+        self._tool_error_m = None if tool_error_m is None else np.asarray(tool_error_m, float)
         self.ghost_rgba = _rgba(ghost_rgba, "ghost_rgba")
         self.nominal_rgba = None if nominal_rgba is None else _rgba(nominal_rgba, "nominal_rgba")
         self._nominal = Pose(nominal.model, nominal.visual_model, nominal.q)
@@ -332,7 +334,10 @@ class SceneView:
 
     @property
     def tool_error_m(self) -> np.ndarray:
-        """True tool error: the drawn displacement divided by ``scale``, shape (3,) [m]."""
+        """True tool error, shape (3,) [m]: as given to the constructor, else the drawn
+        displacement divided by ``scale`` (exact to first order in the deflection)."""
+        if self._tool_error_m is not None:
+            return self._tool_error_m
         return self.tool_displacement_m / self.scale
 
     # -- drawing --------------------------------------------------------------------------------

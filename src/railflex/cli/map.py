@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from railflex.cli.common import (
+    add_compliance_arguments,
     add_json_argument,
     add_robot_arguments,
     emit_json,
@@ -41,8 +42,6 @@ from railflex.errormap import (
 from railflex.exceptions import ConfigurationError, RailflexError
 from railflex.robot import Robot
 
-METHODS = ("paper", "modal", "static")
-
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
@@ -51,14 +50,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description=__doc__.splitlines()[0] if __doc__ else None,
     )
     add_robot_arguments(parser)
-    parser.add_argument(
-        "--compliance",
-        metavar="FILE",
-        help="compliance specification (TOML) of the joints and links",
-    )
-    parser.add_argument(
-        "--method", choices=METHODS, default="paper", help="error model (default paper)"
-    )
+    add_compliance_arguments(parser)
     which = parser.add_mutually_exclusive_group(required=True)
     which.add_argument(
         "--grid",
@@ -128,14 +120,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _make_evaluator(args: argparse.Namespace, robot: Robot) -> ChunkEvaluator:
-    """The chunk evaluator of ``--compliance`` and ``--method``.
+    """The picklable physics evaluator of ``--compliance`` and ``--method`` (each worker loads
+    the robot once)."""
+    from railflex.compliance.batch import evaluator_from_args
 
-    PLACEHOLDER: the physics (railflex.compliance) does not exist yet; this is where it plugs
-    in. Return a picklable :class:`railflex.errormap.ChunkEvaluator` with the columns of
-    :data:`railflex.errormap.PHYSICS_COLUMNS` (build it from :func:`robot_spec` so that each
-    worker loads the robot once).
-    """
-    raise NotImplementedError("compliance layer")
+    return evaluator_from_args(args, robot)
 
 
 def robot_spec(args: argparse.Namespace) -> RobotSpec:

@@ -17,16 +17,27 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from railflex.cli.common import add_robot_arguments, parse_positions, robot_from_args
-from railflex.exceptions import OutputError, ParameterError
+from railflex.cli.common import (
+    add_compliance_arguments,
+    add_robot_arguments,
+    elastic_from_args,
+    parse_floats,
+    parse_positions,
+    robot_from_args,
+)
+from railflex.exceptions import OutputError, ParameterError, RailflexError
 from railflex.robot import Robot
 
 if TYPE_CHECKING:
-    from railflex.viewer import Pose
+    from railflex.compliance import Analysis, ElasticModel
 
 #: Columns ``--map`` reads: tool position in the world [m] and error norm [m].
 MAP_COLUMNS = ("tool_x_m", "tool_y_m", "tool_z_m", "error_norm_m")
-DEFAULT_SCALE = 100.0
+#: The default --scale draws the tool's deflection at this fraction of the robot's size.
+AUTO_SCALE_FRACTION = 0.08
+#: Frames of --animate and --mode, and the playback time between two of them [s].
+ANIMATION_FRAMES = 120
+ANIMATION_DT_S = 1 / 30
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -38,6 +49,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "to the deflected one, served on localhost or written to --html.",
     )
     add_robot_arguments(parser)
+    add_compliance_arguments(parser)
+    parser.add_argument(
+        "--load", metavar="FX,FY,FZ", help="force on the tool [N], world axes (method static)"
+    )
+    motion = parser.add_mutually_exclusive_group()
+    motion.add_argument(
+        "--animate",
+        action="store_true",
+        help="play the free vibration dtheta(t) (modal superposition) on the ghost, slowed down",
+    )
+    motion.add_argument(
+        "--mode", type=int, metavar="N", help="play mode shape N (1 = lowest) oscillating"
+    )
     parser.add_argument(
         "--q",
         metavar="Q1,...,Qn",
@@ -46,8 +70,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--scale",
         metavar="S",
-        default=str(DEFAULT_SCALE),
-        help=f"multiply the deflection by S > 0 to see it (default {DEFAULT_SCALE:g})",
+        default="auto",
+        help="multiply the deflection by S > 0 to see it (default auto: the tool's deflection "
+        f"drawn at {AUTO_SCALE_FRACTION:.0%} of the robot's size, rounded to 1, 2 or 5 x 10^n)",
     )
     parser.add_argument(
         "--html",
@@ -75,7 +100,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from railflex import viewer
 
-    scale = parse_positive(args.scale, "--scale")
+    scale = None if args.scale == "auto" else parse_positive(args.scale, "--scale")
     duration = None if args.duration is None else parse_positive(args.duration, "--duration")
     html_path = None if args.html is None else viewer.check_writable(args.html)
     error_map = None if args.map is None else read_error_map(args.map)
@@ -83,20 +108,41 @@ def run(args: argparse.Namespace) -> int:
     robot = robot_from_args(args)
     positions = parse_positions(args.q, robot)
     nominal = viewer.Pose.from_robot(robot, robot.q_from_positions(positions))
-    rest, q_deflected, ghost_tool = _ghost_configuration(robot, positions, args)
-    ghost = viewer.Pose(
-        rest.model, rest.visual_model, viewer.exaggerate(rest.model, rest.q, q_deflected, scale)
-    )
+    elastic, result = _deflection(robot, positions, args)
+    rest = viewer.Pose(elastic.model, elastic.visual_model, elastic.embed(nominal.q))
+    if scale is None:
+        scale = auto_scale(robot, result.error.norm_m)
+    ghost_qs = None
+    if args.animate or args.mode is not None:
+        ghost_qs = _vibration(elastic, result, args.mode, scale, nominal.q)
+        q_deflected = ghost_qs[0]
+    else:
+        q_deflected = viewer.exaggerate(
+            rest.model, rest.q, elastic.embed(nominal.q, result.dtheta_rad), scale
+        )
+    ghost = viewer.Pose(rest.model, rest.visual_model, q_deflected)
+    ghost_tool = robot.tool_frame
 
     view = viewer.SceneView(
-        nominal, ghost, robot.tool_frame, ghost_tool, scale=scale, open_server=html_path is None
+        nominal,
+        ghost,
+        robot.tool_frame,
+        ghost_tool,
+        scale=scale,
+        open_server=html_path is None,
+        tool_error_m=result.error.position_m,
     )
     try:
         error_um = float(np.linalg.norm(view.tool_error_m)) * 1e6
-        print(
-            f"{robot.name}: tool error {error_um:.4g} µm at {robot.tool_frame!r}, drawn x {scale:g}"
-        )
-        print("note: the deflection is a placeholder until the compliance layer is wired in")
+        if ghost_qs is not None:
+            view.animate(ghost_qs, ANIMATION_DT_S, repetitions=1000)
+            what = "free vibration" if args.animate else f"mode {args.mode}"
+            print(f"playing the {what} on the ghost, deflection drawn x {scale:g}")
+        else:
+            print(
+                f"{robot.name}: method {result.method}, compliance {elastic.spec.name}: tool "
+                f"error {error_um:.4g} µm at {robot.tool_frame!r}, deflection drawn x {scale:g}"
+            )
         if error_map is not None:
             points, values = error_map
             print(view.show_point_cloud(points, values).text)
@@ -184,26 +230,71 @@ def read_error_map(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return data[:, :3], data[:, 3]
 
 
-def _ghost_configuration(
+def auto_scale(robot: Robot, error_norm_m: float) -> float:
+    """A round exaggeration factor (1, 2 or 5 x 10^n) that draws the tool error at
+    :data:`AUTO_SCALE_FRACTION` of the robot's reach."""
+    from railflex.kinematics import frame_poses
+
+    model = robot.model
+    data = model.createData()
+    reach = 0.0
+    q = robot.q_from_positions(robot.home_positions())
+    for name in (f.name for f in model.frames):
+        reach = max(reach, float(np.linalg.norm(frame_poses(model, data, q[None], name)[0][0])))
+    if error_norm_m <= 0 or not math.isfinite(error_norm_m):
+        return 1.0
+    raw = AUTO_SCALE_FRACTION * max(reach, 0.1) / error_norm_m
+    exponent = math.floor(math.log10(raw))
+    mantissa = max(m for m in (1, 2, 5) if m * 10**exponent <= raw)
+    return float(mantissa * 10**exponent)
+
+
+def _deflection(
     robot: Robot, positions: np.ndarray, args: argparse.Namespace
-) -> tuple[Pose, np.ndarray, str]:
-    """The deflected robot, before exaggeration.
+) -> tuple[ElasticModel, Analysis]:
+    """The robot with its compliance elements and the chosen method's result at ``positions``."""
+    from railflex.compliance import analyze
 
-    Returns:
-        The ghost's model and visual geometry at rest (its ``q`` is the nominal configuration
-        embedded in the ghost model), its deflected configuration (ghost nq,) and its tool frame.
-        ``run`` draws ``exaggerate(model, rest.q, q_deflected, scale)``.
+    elastic = elastic_from_args(args, robot)
+    load = None
+    if args.load is not None:
+        if args.method != "static":
+            raise RailflexError("--load applies to --method static only")
+        load = parse_floats(args.load, "--load")
+        if load.size != 3:
+            raise RailflexError(f"--load takes three numbers FX,FY,FZ [N], got {load.size}")
+    return elastic, analyze(elastic, positions, args.method, load_n=load)
+
+
+def _vibration(
+    elastic: ElasticModel, result: Analysis, mode: int | None, scale: float, q: np.ndarray
+) -> np.ndarray:
+    """Ghost configurations (T, nq_aug) of the free response or of one mode, exaggerated.
+
+    The free response covers two periods of the lowest mode; faster modes are sampled at the
+    frame rate (they alias), which the slowed-down playback shows as flicker.
     """
-    # TODO(compliance): replaced by the compliance layer. Placeholder: the same robot with a
-    # small offset (0.2 mrad) on each revolute joint, no real deflection.
-    from railflex.viewer import Pose
+    from railflex.compliance import solve_modes
+    from railflex.compliance.modal import free_response, modal_coordinates
 
-    rest = Pose.from_robot(robot, robot.q_from_positions(positions))
-    offset = np.array(
-        [
-            0.0 if robot.joint_kind(j) == "prismatic" else 2e-4
-            for j in range(1, robot.model.njoints)
-            for _ in range(robot.model.nvs[j])
-        ]
-    )
-    return rest, robot.q_from_positions(positions + offset), robot.tool_frame
+    spec = elastic.spec
+    solution = solve_modes(spec.torsional_stiffness, result.mass_matrix)
+    n = len(solution.omega_rad_s)
+    if mode is not None and not 1 <= mode <= n:
+        raise ParameterError(f"--mode {mode} is not a mode of this model; valid modes: 1 to {n}")
+    period = 2 * np.pi / solution.omega_rad_s[0 if mode is None else mode - 1]
+    times = np.linspace(0.0, 2 * period, ANIMATION_FRAMES, endpoint=False)
+    if mode is None:
+        dtheta = free_response(
+            solution, result.mass_matrix, result.dtheta0_rad, result.rate0_rad_s, times
+        )
+    else:
+        a, b = modal_coordinates(
+            solution, result.mass_matrix, result.dtheta0_rad, result.rate0_rad_s
+        )
+        phi = solution.modes[:, mode - 1]
+        amplitude = float(np.hypot(a[mode - 1], b[mode - 1]))
+        if amplitude == 0.0:  # not excited by the initial conditions: show a unit-bound swing
+            amplitude = float(np.abs(result.dtheta_rad).max() / np.abs(phi).max())
+        dtheta = np.outer(np.sin(solution.omega_rad_s[mode - 1] * times), amplitude * phi)
+    return np.array([elastic.embed(q, scale * d) for d in dtheta])

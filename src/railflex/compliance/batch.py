@@ -567,7 +567,7 @@ class PhysicsEvaluator:
             robot = load_robot(
                 self.robot,
                 rail=self.rail,
-                travel_m=tuple(self.travel_m),
+                travel_m=(float(self.travel_m[0]), float(self.travel_m[1])),
                 tool=self.tool,
                 package_dirs=list(self.package_dirs),
             )
