@@ -8,7 +8,6 @@ maximum over a Sobol workspace sample. SI units: d e / d k_e [m/(N/m)], d e / d 
 from __future__ import annotations
 
 import argparse
-import csv
 
 import numpy as np
 
@@ -29,7 +28,6 @@ from railflex.cli.study_options import (
     sample_from_args,
     show_progress,
 )
-from railflex.exceptions import OutputError
 from railflex.studies.influence import (
     Influence,
     WorkspaceInfluence,
@@ -42,6 +40,7 @@ from railflex.studies.sensitivity import (
     rank_columns,
     workspace_sensitivity,
 )
+from railflex.studies.tables import write_csv
 
 UNITS = {
     "tool_error_m": "m",
@@ -157,44 +156,21 @@ def _write(
     from railflex.studies.plots import plot_influence, plot_sensitivity
 
     folder = out_dir(args.out)
-    path = folder / "influence.csv"
     k, j = at_q.rows("k"), at_q.rows("J")
-    try:
-        with path.open("w", newline="") as handle:
-            writer = csv.writer(handle)
-            writer.writerow(
-                [
-                    "element",
-                    "k_n_per_m",
-                    "dex_dk",
-                    "dey_dk",
-                    "dez_dk",
-                    "elasticity_k",
-                    "J_kg_m2",
-                    "dex_dJ",
-                    "dey_dJ",
-                    "dez_dJ",
-                    "elasticity_J",
-                    "dex_ddtheta_m_per_rad",
-                    "dey_ddtheta_m_per_rad",
-                    "dez_ddtheta_m_per_rad",
-                ]
-            )
-            for row, (ik, ij) in enumerate(zip(k, j, strict=True)):
-                writer.writerow(
-                    [
-                        at_q.parameters[ik].element,
-                        at_q.values[ik],
-                        *at_q.d_error[ik],
-                        at_q.elasticity[ik],
-                        at_q.values[ij],
-                        *at_q.d_error[ij],
-                        at_q.elasticity[ij],
-                        *sens.jacobian_m_per_rad[:, row],
-                    ]
-                )
-    except OSError as exc:
-        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from exc
+    header = (
+        "element k_n_per_m dex_dk dey_dk dez_dk elasticity_k J_kg_m2 dex_dJ dey_dJ dez_dJ "
+        "elasticity_J dex_ddtheta_m_per_rad dey_ddtheta_m_per_rad dez_ddtheta_m_per_rad"
+    ).split()
+    rows = (
+        [
+            at_q.parameters[ik].element,
+            *(at_q.values[ik], *at_q.d_error[ik], at_q.elasticity[ik]),
+            *(at_q.values[ij], *at_q.d_error[ij], at_q.elasticity[ij]),
+            *sens.jacobian_m_per_rad[:, row],
+        ]
+        for row, (ik, ij) in enumerate(zip(k, j, strict=True))
+    )
+    path = write_csv(folder / "influence.csv", header, rows)
     return [
         str(path),
         str(plot_influence(at_q, folder / "influence.png", over)),

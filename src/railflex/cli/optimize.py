@@ -9,7 +9,6 @@ starting design's). ``--validate N`` evaluates both designs on an independent sa
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 from typing import Any
 
@@ -31,8 +30,9 @@ from railflex.cli.study_options import (
     sample_from_args,
     show_progress,
 )
-from railflex.exceptions import OutputError, RailflexError
+from railflex.exceptions import RailflexError
 from railflex.studies.optimize import OptimizationResult, optimize_radii
+from railflex.studies.tables import write_csv, write_text
 from railflex.studies.workspace import workspace_sample
 
 
@@ -163,40 +163,21 @@ def _print(name: str, result: OptimizationResult, payload: dict[str, Any]) -> No
 
 
 def _write(folder_text: str, payload: dict[str, Any], result: OptimizationResult) -> list[str]:
+    """optimize.json (the JSON output) and optimize.csv (one row per element, SI units)."""
     folder = out_dir(folder_text)
-    json_path, csv_path = folder / "optimize.json", folder / "optimize.csv"
-    try:
-        json_path.write_text(json.dumps(payload, indent=1, allow_nan=False))
-        with csv_path.open("w", newline="") as handle:
-            writer = csv.writer(handle)
-            writer.writerow(
-                [
-                    "element",
-                    "radius_start_m",
-                    "radius_best_m",
-                    "k_start_n_per_m",
-                    "k_best_n_per_m",
-                    "J_start_kg_m2",
-                    "J_best_kg_m2",
-                    "omega_start_rad_s",
-                    "omega_best_rad_s",
-                ]
-            )
-            s, b = result.start, result.best
-            for i, e in enumerate(result.spec.names):
-                writer.writerow(
-                    [
-                        e,
-                        s.radii_m[i],
-                        b.radii_m[i],
-                        s.stiffness_n_per_m[i],
-                        b.stiffness_n_per_m[i],
-                        s.inertia_kg_m2[i],
-                        b.inertia_kg_m2[i],
-                        s.omega_rad_s[i],
-                        b.omega_rad_s[i],
-                    ]
-                )
-    except OSError as exc:
-        raise OutputError(f"cannot write into {folder}: {exc.strerror or exc}") from exc
+    json_path = write_text(folder / "optimize.json", json.dumps(payload, indent=1, allow_nan=False))
+    header = (
+        "element radius_start_m radius_best_m k_start_n_per_m k_best_n_per_m J_start_kg_m2 "
+        "J_best_kg_m2 omega_start_rad_s omega_best_rad_s"
+    ).split()
+    s, b = result.start, result.best
+    rows = (
+        [
+            e,
+            *(s.radii_m[i], b.radii_m[i], s.stiffness_n_per_m[i], b.stiffness_n_per_m[i]),
+            *(s.inertia_kg_m2[i], b.inertia_kg_m2[i], s.omega_rad_s[i], b.omega_rad_s[i]),
+        ]
+        for i, e in enumerate(result.spec.names)
+    )
+    csv_path = write_csv(folder / "optimize.csv", header, rows)
     return [str(json_path), str(csv_path)]

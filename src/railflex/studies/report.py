@@ -37,6 +37,7 @@ from railflex.studies.sensitivity import (
     workspace_sensitivity,
 )
 from railflex.studies.sweep import SweepResult, sweep, write_sweep_csv
+from railflex.studies.tables import write_text
 from railflex.studies.workspace import DEFAULT_SAMPLES, workspace_sample
 
 REPORT_NAME = "report.md"
@@ -203,11 +204,8 @@ def write_report(
         ],
         "setups": [s.measures.to_dict() for s in studies],
     }
-    try:
-        path.write_text(text)
-        (out / "report.json").write_text(json.dumps(data, indent=1, allow_nan=False))
-    except OSError as exc:
-        raise OutputError(f"cannot write into {out}: {exc.strerror or exc}") from exc
+    write_text(path, text)
+    write_text(out / "report.json", json.dumps(data, indent=1, allow_nan=False))
     return Report(path, studies, verdicts)
 
 

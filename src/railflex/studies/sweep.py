@@ -8,7 +8,6 @@ nominal value: beta = s beta_0.
 
 from __future__ import annotations
 
-import csv
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,9 +17,9 @@ import numpy as np
 from tqdm import tqdm
 
 from railflex.compliance import ElasticModel
-from railflex.exceptions import OutputError
 from railflex.studies.parameters import Parameter, all_parameters, log_scales, scaled_mass
 from railflex.studies.response import ErrorFunction
+from railflex.studies.tables import write_csv
 
 
 @dataclass(frozen=True)
@@ -139,42 +138,13 @@ def sweep(
 
 def write_sweep_csv(result: SweepResult, path: str | Path) -> Path:
     """One row per parameter and scale: errors in micrometres, values in SI units."""
-    path = Path(path)
-    try:
-        with path.open("w", newline="") as handle:
-            writer = csv.writer(handle)
-            writer.writerow(
-                [
-                    "parameter",
-                    "family",
-                    "element",
-                    "unit",
-                    "scale",
-                    "value",
-                    "ex_um",
-                    "ey_um",
-                    "ez_um",
-                    "norm_um",
-                ]
-            )
-            for s in result.sweeps:
-                for scale, value, e, norm in zip(
-                    s.scales, s.values, s.error_m * 1e6, s.norm_m * 1e6, strict=True
-                ):
-                    writer.writerow(
-                        [
-                            s.parameter.name,
-                            s.parameter.family,
-                            s.parameter.element,
-                            s.parameter.unit,
-                            f"{scale:.8g}",
-                            f"{value:.8g}",
-                            f"{e[0]:.8g}",
-                            f"{e[1]:.8g}",
-                            f"{e[2]:.8g}",
-                            f"{norm:.8g}",
-                        ]
-                    )
-    except OSError as exc:
-        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from exc
-    return path
+    header = "parameter family element unit scale value ex_um ey_um ez_um norm_um".split()
+    rows = (
+        [s.parameter.name, s.parameter.family, s.parameter.element, s.parameter.unit]
+        + [f"{v:.8g}" for v in (scale, value, *e, norm)]
+        for s in result.sweeps
+        for scale, value, e, norm in zip(
+            s.scales, s.values, s.error_m * 1e6, s.norm_m * 1e6, strict=True
+        )
+    )
+    return write_csv(path, header, rows)
