@@ -90,17 +90,9 @@ def assert_agrees(
             atol=floor,  # [rad] per [m] of lever: the same rounding, at unit length
         )
         np.testing.assert_allclose(out["omega_min_rad_s"][i], ref.omega_rad_s.min(), rtol=rtol)
-        # Dominant element: analyze's argmax, or an element that ties with it to rounding
-        # (the paper's method moves every prismatic element's tip by the same distance).
-        jac = elastic.elastic_jacobian(q)[:3]
-        contribution = np.linalg.norm(jac * ref.dtheta_rad, axis=0)
-        chosen = int(out["dominant_element"][i])
-        assert contribution[chosen] >= contribution.max() * (1 - 1e-12), (
-            i,
-            chosen,
-            ref.dominant_element(),
-            contribution,
-        )
+        # Dominant element: exactly analyze's, ties (the paper's method moves every prismatic
+        # element's tip by the same distance) going to the first element in both.
+        assert elastic.spec.names[int(out["dominant_element"][i])] == ref.dominant_element(), i
 
 
 CASES = [

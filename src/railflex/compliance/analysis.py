@@ -24,6 +24,18 @@ from railflex.compliance.modal import (
 from railflex.exceptions import RailflexError
 
 METHODS = ("paper", "modal", "static")
+#: Contributions within this relative margin of the largest count as a tie (lowest index wins).
+DOMINANT_TIE_RTOL = 1e-9
+
+
+def dominant_index(contribution: np.ndarray) -> np.ndarray:
+    """Index of the largest contribution along the last axis, shape (...,).
+
+    Ties (within :data:`DOMINANT_TIE_RTOL`, e.g. the paper method's equal tip displacements)
+    go to the lowest index, so that rounding does not pick the winner.
+    """
+    top = contribution.max(axis=-1, keepdims=True)
+    return np.argmax(contribution >= top * (1 - DOMINANT_TIE_RTOL), axis=-1)
 
 
 @dataclass(frozen=True)
@@ -101,10 +113,11 @@ class Analysis:
         return self.omega_rad_s / (2 * np.pi)
 
     def dominant_element(self) -> str:
-        """The element whose deviation moves the tool most: argmax |J_e column * dtheta_e|."""
+        """The element whose deviation moves the tool most: argmax_e |J_pos[:, e] dtheta_e|
+        (ties to the first element, :func:`dominant_index`)."""
         jac = self.elastic.elastic_jacobian(self.elastic.robot.q_from_positions(self.positions))
         contribution = np.linalg.norm(jac[:3] * self.dtheta_rad, axis=0)
-        return self.elastic.spec.names[int(np.argmax(contribution))]
+        return self.elastic.spec.names[int(dominant_index(contribution))]
 
     def to_dict(self) -> dict[str, Any]:
         """Machine-readable result; keys carry their units."""

@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from railflex.compliance.analysis import METHODS
+from railflex.compliance.analysis import METHODS, dominant_index
 from railflex.compliance.modal import (
     ModalSolution,
     paper_frequencies,
@@ -486,7 +486,7 @@ def _evaluate_block(
         "error_norm_m": np.linalg.norm(error, axis=1),
         "rotation_error_rad": log3_norm(relative),
         "omega_min_rad_s": np.asarray(omega_min, dtype=float),
-        "dominant_element": np.argmax(contribution, axis=1).astype(np.int32),
+        "dominant_element": dominant_index(contribution).astype(np.int32),
     }
 
 
