@@ -19,8 +19,11 @@ from railflex.kinematics import tool_pose
 def add_parser(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("fk", help="tool pose at a joint configuration")
     add_robot_arguments(parser)
-    parser.add_argument("--q", metavar="Q1,...,Qn",
-                        help="joint positions [rad, m for prismatic], model order; default home")
+    parser.add_argument(
+        "--q",
+        metavar="Q1,...,Qn",
+        help="joint positions [rad, m for prismatic], model order; default home",
+    )
     add_json_argument(parser)
     parser.set_defaults(run=run)
 
@@ -30,14 +33,16 @@ def run(args: argparse.Namespace) -> int:
     positions = parse_positions(args.q, robot)
     pose = tool_pose(robot, robot.q_from_positions(positions))
     if args.json:
-        emit_json({
-            "robot": robot.name,
-            "tool_frame": robot.tool_frame,
-            "joint_names": robot.joint_names,
-            "q": positions,
-            "position_m": pose.translation,
-            "rotation": pose.rotation,
-        })
+        emit_json(
+            {
+                "robot": robot.name,
+                "tool_frame": robot.tool_frame,
+                "joint_names": robot.joint_names,
+                "q": positions,
+                "position_m": pose.translation,
+                "rotation": pose.rotation,
+            }
+        )
         return 0
     print(f"tool frame {robot.tool_frame!r} of {robot.name}")
     print("position [m]: " + np.array2string(pose.translation, precision=6, suppress_small=True))
