@@ -75,3 +75,7 @@ class SingularMassMatrixError(RailflexError):
 
 class OutputError(RailflexError):
     """A result file cannot be written or read back."""
+
+
+class ViewerError(RailflexError):
+    """The meshcat server cannot be started or reached, or the view is used after close()."""

@@ -61,7 +61,7 @@ from railflex.exceptions import (
     FrameNotFound,
     OutputError,
     ParameterError,
-    RailflexError,
+    ViewerError,
 )
 
 if TYPE_CHECKING:
@@ -103,10 +103,6 @@ _VIEW_ASPECT = 1.5  # width / height assumed for the browser window
 _VIEW_FILL = 0.85  # fraction of the view the robots span
 _ARROW_HEAD = 0.3  # head length, fraction of the arrow
 _SERVER_START_TIMEOUT_S = 30.0
-
-
-class ViewerError(RailflexError):
-    """The meshcat server cannot be started or reached, or the view is used after close()."""
 
 
 @dataclass
