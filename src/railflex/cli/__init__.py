@@ -15,10 +15,10 @@ from railflex.exceptions import RailflexError
 
 
 def _commands() -> list[ModuleType]:
-    from railflex.cli import analyze, fk, info, view
+    from railflex.cli import analyze, fk, influence, info, optimize, report, sweep, view
     from railflex.cli import map as map_command
 
-    return [info, fk, analyze, map_command, view]
+    return [info, fk, analyze, sweep, influence, optimize, report, map_command, view]
 
 
 def build_parser() -> argparse.ArgumentParser:
