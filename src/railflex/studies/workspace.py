@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
-from scipy.stats import qmc
 
 from railflex.exceptions import RailflexError
 from railflex.robot import Robot
@@ -17,17 +14,12 @@ DEFAULT_SAMPLES = 256
 def workspace_sample(robot: Robot, samples: int = DEFAULT_SAMPLES, seed: int = 0) -> np.ndarray:
     """``samples`` joint configurations inside the limits, shape (samples, nv) [rad or m].
 
-    A scrambled Sobol sequence (seeded, so reproducible) scaled to each joint's
-    [lower, upper] limits (continuous joints: [-pi, pi]). A power of two keeps the sequence's
-    balance; other sizes are accepted.
+    The scrambled Sobol sequence of ``railflex map --samples`` (seeded, so reproducible; see
+    :class:`railflex.errormap.SobolSampler`), so that a study and a map of the same seed see
+    the same configurations.
     """
+    from railflex.errormap import JointSpace, SobolSampler
+
     if isinstance(samples, bool) or int(samples) != samples or samples < 1:
         raise RailflexError(f"a workspace sample needs at least 1 configuration, got {samples!r}")
-    lo, hi = robot.lower_limits, robot.upper_limits
-    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-        raise RailflexError(f"{robot.name} has a joint without finite limits; cannot sample it")
-    sobol = qmc.Sobol(d=robot.nv, scramble=True, seed=seed)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # "balance properties" for non powers of 2
-        unit = sobol.random(int(samples))
-    return lo + unit * (hi - lo)
+    return SobolSampler(JointSpace.from_robot(robot), int(samples), seed).chunk(0, int(samples))
