@@ -539,7 +539,8 @@ def test_cli_map_json_and_text(tmp_path, monkeypatch, capsys) -> None:
         assert key in payload
     assert payload["rows"] == 45 and len(payload["worst_q"]) == 7
     assert png.read_bytes()[:4] == b"\x89PNG"
-    assert json.loads(pq.read_schema(out).metadata[b"railflex.run"])["method"] == "modal"  # the default, as for analyze
+    # the default method, as for analyze
+    assert json.loads(pq.read_schema(out).metadata[b"railflex.run"])["method"] == "modal"
     args = _cli(
         ["--samples", "64", "--seed", "3", "--out", str(tmp_path / "s.csv"), "--workers", "1"]
     )
