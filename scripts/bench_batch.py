@@ -1,9 +1,13 @@
 """Benchmark of railflex.compliance.batch: configurations/s per method, against a plain loop.
 
 For each method: :func:`~railflex.compliance.batch.evaluate_batch` (through the picklable
-``PhysicsEvaluator``) in this process and on a pool of ``--workers`` processes, and the plain
-per-configuration loop (crba, ``scipy.linalg.eigh(K, M)``, FK at q and at q + dtheta) in this
-process, all in the same run on the same random configurations, and the ratios.
+``PhysicsEvaluator``) with each kernel, ``loop`` (Pinocchio per configuration, per crba
+convention) and ``numpy`` (:mod:`railflex.compliance.vectorized`), in this process and on a
+pool of ``--workers`` processes, and the plain per-configuration loop (crba,
+``scipy.linalg.eigh(K, M)``, FK at q and at q + dtheta) in this process, all in the same run
+on the same random configurations, and the ratios. A row per method and crba convention (the
+loop kernel); the numpy kernel's numbers (``numpy_*`` keys, measured once per method) are in
+each row of its method.
 
     python scripts/bench_batch.py                      # rail arm, 200k configurations
     python scripts/bench_batch.py ur5 --rail x --json
@@ -32,6 +36,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--conventions", default="local,world", help="crba conventions to time (local,world)"
     )
+    parser.add_argument(
+        "--numpy-chunk", type=int, default=None, help="chunk of the numpy kernel (default --chunk)"
+    )
+    parser.add_argument("--no-numpy", action="store_true", help="skip the numpy kernel")
     parser.add_argument("--json", action="store_true", help="one JSON object on stdout")
     args = parser.parse_args(argv)
 
@@ -46,37 +54,66 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         conventions = args.conventions.split(",")
         needs_crba = method != "paper" or not base.spec.has_given_inertia
+        plain = None
+        method_rows = []
         for convention in conventions if needs_crba else conventions[:1]:
-            evaluator = replace(base, convention=convention)
+            evaluator = replace(base, convention=convention, kernel="loop")
             result = benchmark(
                 evaluator,
                 n=args.configurations,
                 n_plain=args.plain,
                 chunk=args.chunk,
                 workers=args.workers,
+                plain=plain,
             )
+            plain = result["plain_loop_1_process"]
             row = {
                 "method": method,
                 "compliance": base.spec.name,
+                "kernel": "loop",
                 "convention": convention if needs_crba else "-",
                 **result,
             }
-            rows.append(row)
+            method_rows.append(row)
             if not args.json:
-                pooled = result[f"batch_{args.workers}_processes"]
-                print(
-                    f"{method:6s} {row['compliance']:8s} crba {row['convention']:5s}  "
-                    f"batch 1 process {result['batch_1_process']:>10,.0f}/s   "
-                    f"{args.workers} processes {pooled:>10,.0f}/s   "
-                    f"plain loop {result['plain_loop_1_process']:>8,.0f}/s   "
-                    f"ratio {result['ratio_1_process']:5.1f}x (1 process), "
-                    f"{pooled / result['plain_loop_1_process']:5.1f}x ({args.workers} vs 1)",
-                    flush=True,
-                )
+                _print(f"{'loop':9s} crba {row['convention']:5s}", row, result, args.workers)
+        if not args.no_numpy:
+            result = benchmark(
+                replace(base, kernel="numpy"),
+                n=args.configurations,
+                n_plain=args.plain,
+                chunk=args.numpy_chunk or args.chunk,
+                workers=args.workers,
+                plain=plain,
+            )
+            numpy_row = {f"numpy_{k}": v for k, v in result.items() if k.startswith("batch_")}
+            numpy_row["numpy_ratio_1_process"] = result["ratio_1_process"]
+            pooled = f"batch_{args.workers}_processes"
+            for row in method_rows:
+                row.update(numpy_row)
+                row["numpy_vs_loop_1_process"] = result["batch_1_process"] / row["batch_1_process"]
+                row[f"numpy_vs_loop_{args.workers}_processes"] = result[pooled] / row[pooled]
+            if not args.json:
+                _print(f"{'numpy':9s} {'':10s}", method_rows[0], result, args.workers)
+        rows.extend(method_rows)
     if args.json:
         json.dump({"robot": args.robot, "rail": args.rail, "rows": rows}, sys.stdout)
         sys.stdout.write("\n")
     return 0
+
+
+def _print(label: str, row: dict, result: dict, workers: int) -> None:
+    pooled = result[f"batch_{workers}_processes"]
+    plain = result["plain_loop_1_process"]
+    print(
+        f"{row['method']:6s} {row['compliance']:8s} {label}  "
+        f"1 process {result['batch_1_process']:>10,.0f}/s   "
+        f"{workers} processes {pooled:>10,.0f}/s   "
+        f"plain loop {plain:>8,.0f}/s   "
+        f"ratio {result['ratio_1_process']:5.1f}x (1 process), "
+        f"{pooled / plain:5.1f}x ({workers} vs 1)",
+        flush=True,
+    )
 
 
 if __name__ == "__main__":

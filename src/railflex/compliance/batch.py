@@ -35,7 +35,7 @@ import os
 import threading
 import time
 import weakref
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -51,6 +51,7 @@ from railflex.compliance.modal import (
     solve_modes,
 )
 from railflex.compliance.spec import ComplianceSpec
+from railflex.compliance.vectorized import ChainKernel, UnsupportedModel
 from railflex.exceptions import ConfigurationError, RailflexError
 
 if TYPE_CHECKING:
@@ -74,6 +75,10 @@ BATCH_COLUMNS = (
 
 #: Configurations per inner block (bounds the temporaries: about 3 kB per configuration).
 BLOCK = 4096
+#: The same for the numpy kernel (about 8 kB of temporaries per configuration).
+NUMPY_BLOCK = 4096
+#: Kernels of :func:`evaluate_batch`.
+KERNELS = ("loop", "numpy")
 
 
 # -- per-model constants -------------------------------------------------------------------
@@ -102,6 +107,10 @@ class _Kernel:
         self.dtheta0, self.rate0 = spec.initial.vectors(spec.lengths_m)
         self.given_inertia = spec.given_inertia_kg_m2
         self.gravity_model: pin.Model | None = None
+        try:
+            self.vector: ChainKernel | None = ChainKernel(elastic)
+        except UnsupportedModel:
+            self.vector = None  # evaluate_batch falls back to the Pinocchio kernel
 
     def configurations(self, positions: np.ndarray) -> np.ndarray:
         """Augmented configurations (N, nq_aug) with dtheta = 0."""
@@ -327,7 +336,7 @@ def _check_mass(
     elastic: ElasticModel,
     k: _Kernel,
     mass: np.ndarray,
-    q_aug: np.ndarray,
+    rigid_q: Callable[[int], np.ndarray],
     mu: np.ndarray | None = None,
 ) -> None:
     """Raise as analyze does (SingularMassMatrixError) where M(q) is not positive definite.
@@ -350,7 +359,7 @@ def _check_mass(
             det = np.linalg.det(mass * d[:, :, None] * d[:, None, :])
             flagged = (dmin <= 0) | ~(det > 1e-12 * n**n * dmax / np.where(dmin > 0, dmin, 1.0))
     for i in np.flatnonzero(flagged):
-        elastic.check_positive_definite(mass[i], q_aug[i, k.q_index])
+        elastic.check_positive_definite(mass[i], rigid_q(int(i)))
 
 
 def evaluate_batch(
@@ -360,6 +369,7 @@ def evaluate_batch(
     load_n: Sequence[float] | np.ndarray | None = None,
     solver: str = "lapack",
     convention: str = "local",
+    kernel: str = "loop",
 ) -> dict[str, np.ndarray]:
     """The map columns at N configurations, equal to :func:`analyze` at each one.
 
@@ -375,6 +385,12 @@ def evaluate_batch(
             or ``world`` (one crba in the WORLD convention, which also leaves the poses and
             Jacobians in data: about 20% faster; M equal to rounding, so the error differs from
             analyze's by a few roundings of the tool position, ~1e-16 m).
+        kernel: ``loop`` (the Pinocchio loops above) or ``numpy`` (:mod:`.vectorized`: the
+            kinematics, M(q) and gravity of the whole block in numpy, 4-10x faster; equal to
+            analyze to rounding: M to ~1e-15 relative, the tool error to 1e-12 relative or a
+            few roundings of the tool position; ``convention`` does not apply). ``numpy``
+            falls back to ``loop`` for a model it does not handle (not a serial chain of
+            revolute, prismatic and continuous joints).
 
     Returns:
         Columns of length N (:data:`BATCH_COLUMNS`): ``tool_{x,y,z}_m`` nominal tool position
@@ -393,6 +409,8 @@ def evaluate_batch(
         raise RailflexError(f"unknown crba convention {convention!r}; choose local or world")
     if solver not in ("lapack", "jacobi"):
         raise RailflexError(f"unknown eigensolver {solver!r}; choose lapack or jacobi")
+    if kernel not in KERNELS:
+        raise RailflexError(f"unknown kernel {kernel!r}; choose {' or '.join(KERNELS)}")
     robot = elastic.robot
     x = np.asarray(positions, dtype=float)
     if x.ndim != 2 or x.shape[1] != robot.nv:
@@ -405,10 +423,16 @@ def evaluate_batch(
         raise ConfigurationError(f"joint positions must be finite; row {bad}: {x[bad].tolist()}")
     load = np.zeros(3) if load_n is None else np.asarray(load_n, dtype=float).reshape(3)
     k = _kernel(elastic)
-    parts = [
-        _evaluate_block(elastic, k, x[s : s + BLOCK], method, load, solver, convention)
-        for s in range(0, len(x), BLOCK)
-    ]
+    if kernel == "numpy" and k.vector is not None:
+        parts = [
+            _evaluate_block_numpy(elastic, k, x[s : s + NUMPY_BLOCK], method, load, solver)
+            for s in range(0, len(x), NUMPY_BLOCK)
+        ]
+    else:
+        parts = [
+            _evaluate_block(elastic, k, x[s : s + BLOCK], method, load, solver, convention)
+            for s in range(0, len(x), BLOCK)
+        ]
     if not parts:
         return {
             name: np.empty(0, dtype=np.int32 if name == "dominant_element" else float)
@@ -417,6 +441,51 @@ def evaluate_batch(
     if len(parts) == 1:
         return parts[0]
     return {name: np.concatenate([p[name] for p in parts]) for name in BATCH_COLUMNS}
+
+
+def _deviations(
+    elastic: ElasticModel,
+    k: _Kernel,
+    n: int,
+    method: str,
+    mass: np.ndarray | None,
+    solver: str,
+    rigid_q: Callable[[int], np.ndarray],
+) -> tuple[np.ndarray | None, np.ndarray]:
+    """(dtheta (N, n_e) or (n_e,) when the same for every q, None for ``static``; the lowest
+    frequency (N,)) from M(q) (N, n_e, n_e), or None when J_e is given."""
+    given = k.given_inertia
+    dtheta = None
+    if given is not None:  # M = diag(J_e): the same for every q, solved once as analyze does
+        constant_mass = np.diag(given)
+        if method == "paper":
+            omega = paper_frequencies(k.kappa, given)
+            dtheta = paper_max_deviation(omega, k.dtheta0, k.rate0)
+        else:
+            solution = solve_modes(k.kappa, constant_mass)
+            omega = solution.omega_rad_s
+            if method == "modal":
+                sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
+                dtheta = sign * response_bound(solution, constant_mass, k.dtheta0, k.rate0)
+        return dtheta, np.full(n, omega.min())
+    assert mass is not None
+    if method == "paper":
+        _check_mass(elastic, k, mass, rigid_q)
+        inertia = np.einsum("nii->ni", mass)
+        omega = paper_frequencies(k.kappa, inertia)
+        return paper_max_deviation(omega, k.dtheta0, k.rate0), omega.min(axis=1)
+    s = 1.0 / np.sqrt(k.kappa)
+    scaled = mass * s[:, None] * s[None, :]
+    if solver == "jacobi":
+        mu, psi = jacobi_eigh(scaled)
+    else:
+        mu, psi = np.linalg.eigh(scaled)
+    _check_mass(elastic, k, mass, rigid_q, mu)
+    solution = _modes_from_scaled(s, mu, psi)
+    if method == "modal":
+        sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
+        dtheta = sign * response_bound(solution, mass, k.dtheta0, k.rate0)
+    return dtheta, solution.omega_rad_s.min(axis=1)
 
 
 def _evaluate_block(
@@ -432,43 +501,14 @@ def _evaluate_block(
     q_aug = k.configurations(x)
     given = k.given_inertia
     mass, pose0, jac = _kinematics_loop(k, q_aug, None if given is not None else convention)
-    if given is not None:  # M = diag(J_e): the same for every q, solved once as analyze does
-        constant_mass = np.diag(given)
-        if method == "paper":
-            omega = paper_frequencies(k.kappa, given)
-            dtheta = np.broadcast_to(paper_max_deviation(omega, k.dtheta0, k.rate0), (n, k.n_e))
-        else:
-            solution = solve_modes(k.kappa, constant_mass)
-            omega = solution.omega_rad_s
-            if method == "modal":
-                sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
-                bound = sign * response_bound(solution, constant_mass, k.dtheta0, k.rate0)
-                dtheta = np.broadcast_to(bound, (n, k.n_e))
-        omega_min = np.full(n, omega.min())
-    else:
-        assert mass is not None
-        if method == "paper":
-            _check_mass(elastic, k, mass, q_aug)
-            inertia = np.einsum("nii->ni", mass)
-            omega = paper_frequencies(k.kappa, inertia)
-            dtheta = paper_max_deviation(omega, k.dtheta0, k.rate0)
-            omega_min = omega.min(axis=1)
-        else:
-            s = 1.0 / np.sqrt(k.kappa)
-            scaled = mass * s[:, None] * s[None, :]
-            if solver == "jacobi":
-                mu, psi = jacobi_eigh(scaled)
-            else:
-                mu, psi = np.linalg.eigh(scaled)
-            _check_mass(elastic, k, mass, q_aug, mu)
-            solution = _modes_from_scaled(s, mu, psi)
-            omega_min = solution.omega_rad_s.min(axis=1)
-            if method == "modal":
-                sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
-                dtheta = sign * response_bound(solution, mass, k.dtheta0, k.rate0)
+    dtheta, omega_min = _deviations(
+        elastic, k, n, method, mass, solver, lambda i: q_aug[i, k.q_index]
+    )
     if method == "static":
         force = _gravity(k, q_aug) + np.einsum("nie,i->ne", jac[:, :3], load)
         dtheta = force / k.kappa
+    assert dtheta is not None
+    dtheta = np.broadcast_to(dtheta, (n, k.n_e))
     q_def = q_aug.copy()
     q_def[:, k.elastic_q_index] = k.scale * dtheta
     pose1 = _deflected_loop(k, q_def)
@@ -485,6 +525,45 @@ def _evaluate_block(
         "error_z_m": error[:, 2].copy(),
         "error_norm_m": np.linalg.norm(error, axis=1),
         "rotation_error_rad": log3_norm(relative),
+        "omega_min_rad_s": np.asarray(omega_min, dtype=float),
+        "dominant_element": dominant_index(contribution).astype(np.int32),
+    }
+
+
+def _evaluate_block_numpy(
+    elastic: ElasticModel,
+    k: _Kernel,
+    x: np.ndarray,
+    method: str,
+    load: np.ndarray,
+    solver: str,
+) -> dict[str, np.ndarray]:
+    """As :func:`_evaluate_block` with the vectorised kernel (:mod:`.vectorized`)."""
+    vector = k.vector
+    assert vector is not None
+    n = len(x)
+    state = vector.nominal(x, mass=k.given_inertia is None, gravity=method == "static")
+    robot = elastic.robot
+    dtheta, omega_min = _deviations(
+        elastic, k, n, method, state.get("mass"), solver, lambda i: robot.q_from_positions(x[i])
+    )
+    jac = state["jac"]  # (n_e, 3, N)
+    if method == "static":
+        dtheta = (state["gravity"] + np.einsum("eid,i->de", jac, load)) / k.kappa
+    assert dtheta is not None
+    error, angle = vector.deflect(state, dtheta)
+    lever = np.sqrt(np.einsum("eid,eid->de", jac, jac))  # (N, n_e): |J_e|
+    contribution = lever * np.abs(dtheta)
+    tool = state["tool_p"]
+    return {
+        "tool_x_m": tool[0].copy(),
+        "tool_y_m": tool[1].copy(),
+        "tool_z_m": tool[2].copy(),
+        "error_x_m": error[0].copy(),
+        "error_y_m": error[1].copy(),
+        "error_z_m": error[2].copy(),
+        "error_norm_m": np.sqrt(error[0] ** 2 + error[1] ** 2 + error[2] ** 2),
+        "rotation_error_rad": angle,
         "omega_min_rad_s": np.asarray(omega_min, dtype=float),
         "dominant_element": dominant_index(contribution).astype(np.int32),
     }
@@ -516,6 +595,7 @@ class PhysicsEvaluator:
         convention: crba convention (``world`` or ``local``, see :func:`evaluate_batch`).
         element_names: True to return ``dominant_element`` as the element's name (string
             column, as :data:`railflex.errormap.PHYSICS_COLUMNS`), False for its index (int32).
+        kernel: ``loop`` or ``numpy`` (see :func:`evaluate_batch`).
     """
 
     robot: str
@@ -529,6 +609,7 @@ class PhysicsEvaluator:
     solver: str = "lapack"
     convention: str = "local"
     element_names: bool = True
+    kernel: str = "loop"
     _cache_key: tuple[Any, ...] = field(init=False, repr=False, compare=False, default=())
 
     def __post_init__(self) -> None:
@@ -592,7 +673,13 @@ class PhysicsEvaluator:
     def __call__(self, positions: np.ndarray) -> dict[str, np.ndarray]:
         elastic = self.elastic_model()
         out = evaluate_batch(
-            elastic, positions, self.method, self.load_n, self.solver, self.convention
+            elastic,
+            positions,
+            self.method,
+            self.load_n,
+            self.solver,
+            self.convention,
+            self.kernel,
         )
         if self.element_names:
             names = np.array(elastic.spec.names, dtype=object)
@@ -763,9 +850,11 @@ def benchmark(
     chunk: int = 20_000,
     workers: int = 2,
     seed: int = 0,
+    plain: float | None = None,
 ) -> dict[str, float]:
     """Configurations per second: :func:`evaluate_batch` in one process and in a pool of
-    ``workers`` processes, and the plain loop (:func:`plain_loop`) in one process."""
+    ``workers`` processes, and the plain loop (:func:`plain_loop`) in one process (or
+    ``plain``, a rate measured before on the same configurations)."""
     elastic = evaluator.elastic_model()
     robot = elastic.robot
     rng = np.random.default_rng(seed)
@@ -779,10 +868,11 @@ def benchmark(
     single = min(chunk, n) / (time.perf_counter() - start)
     chunks = [positions[s : s + chunk] for s in range(0, n, chunk)]
     pooled = _pool_rate(evaluator, chunks, workers) if workers > 1 else single
-    plain_loop(elastic, positions[:20], evaluator.method)  # warm up (imports scipy)
-    start = time.perf_counter()
-    plain_loop(elastic, positions[:n_plain], evaluator.method)
-    plain = n_plain / (time.perf_counter() - start)
+    if plain is None:
+        plain_loop(elastic, positions[:20], evaluator.method)  # warm up (imports scipy)
+        start = time.perf_counter()
+        plain_loop(elastic, positions[:n_plain], evaluator.method)
+        plain = n_plain / (time.perf_counter() - start)
     return {
         "batch_1_process": single,
         f"batch_{workers}_processes": pooled,
