@@ -75,8 +75,9 @@ BATCH_COLUMNS = (
 
 #: Configurations per inner block (bounds the temporaries: about 3 kB per configuration).
 BLOCK = 4096
-#: The same for the numpy kernel (about 8 kB of temporaries per configuration).
-NUMPY_BLOCK = 4096
+#: The same for the numpy kernel (about 3.3 kB per configuration; 8192 measured fastest of
+#: 1024-16384 here).
+NUMPY_BLOCK = 8192
 #: Kernels of :func:`evaluate_batch`.
 KERNELS = ("loop", "numpy")
 

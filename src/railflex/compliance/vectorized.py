@@ -285,7 +285,9 @@ class ChainKernel:
             w[e] = np.broadcast_to(axis, full)
             pe[e] = np.broadcast_to(p_elem[e], full)
         tool_full = np.broadcast_to(tool_p, full)
-        jac = np.where(self.revolute[:, None, None], _cross(w, tool_full[None] - pe), w)
+        jac = _cross(w, tool_full[None] - pe)
+        prismatic = ~self.revolute
+        jac[prismatic] = w[prismatic]
         jac *= self.scale[:, None, None]
         state: dict[str, object] = {
             "tool_p": np.ascontiguousarray(tool_full),
@@ -355,17 +357,26 @@ class ChainKernel:
         return (forces, centres), moments
 
     def _mass(self, forces, moments, w, pe) -> np.ndarray:
+        """M_ij = w_i . (n_j + (c_j - p_i) x f_j) (revolute i) or w_i . f_j (prismatic i)."""
         force, centre = forces
         n_e = self.n_e
         n = w.shape[-1]
         out = np.empty((n_e, n_e, n))
+        prismatic = np.flatnonzero(~self.revolute)
         for j in range(n_e):
-            lever = centre[j][None] - pe[: j + 1]  # (j + 1, 3, N)
-            torque = moments[j][None] + _cross(lever, np.broadcast_to(force[j], lever.shape))
-            load = np.where(self.revolute[: j + 1, None, None], torque, force[j][None])
-            col = _dot(w[: j + 1], load)
-            out[: j + 1, j] = col
-            out[j, : j + 1] = col
+            k = j + 1
+            lever = centre[j][None] - pe[:k]  # (k, 3, N)
+            l0, l1, l2 = lever[:, 0], lever[:, 1], lever[:, 2]
+            f0, f1, f2 = force[j]
+            n0, n1, n2 = moments[j]
+            col = w[:k, 0] * (l1 * f2 - l2 * f1 + n0)
+            col += w[:k, 1] * (l2 * f0 - l0 * f2 + n1)
+            col += w[:k, 2] * (l0 * f1 - l1 * f0 + n2)
+            rows = prismatic[prismatic < k]
+            if rows.size:
+                col[rows] = _dot(w[rows], force[j][None])
+            out[:k, j] = col
+            out[j, :k] = col
         out *= (self.scale[:, None] * self.scale[None, :])[:, :, None]
         return np.ascontiguousarray(np.moveaxis(out, -1, 0))
 
