@@ -24,6 +24,13 @@ Measured on the 2-core machine (14-dof augmented rail arm, per process): crba ab
 LAPACK eigh about 4-5 us per 7x7 matrix, Jacobi 10-17 us; scripts/bench_batch.py prints
 the throughputs.
 
+``kernel="numpy"`` replaces the Pinocchio calls by :mod:`railflex.compliance.vectorized`:
+the kinematics, M(q), the gravity force and the tool error of a whole block as long numpy
+vector operations (about 0.4 us per configuration for the kinematics, 1.1 us with M(q)), so
+that the modal method is then mostly the batched eigh. It agrees with analyze to rounding,
+not bit for bit (M to ~2e-15 of its largest entry; its tool error is closer to the exact
+difference than analyze's own, see the module), which is why ``loop`` stays the default.
+
 :class:`PhysicsEvaluator` wraps it as the picklable chunk evaluator of
 :mod:`railflex.errormap`; :func:`benchmark` times it against a plain per-configuration loop.
 """

@@ -81,6 +81,7 @@ class _Joint:
     mass: float
     lever: np.ndarray  # centre of mass in the joint frame (3,)
     inertia: np.ndarray  # rotational inertia about the centre of mass (3, 3)
+    diagonal_inertia: bool
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -203,6 +204,9 @@ class ChainKernel:
                     mass=float(inertia.mass),
                     lever=np.array(inertia.lever),
                     inertia=np.array(inertia.inertia),
+                    diagonal_inertia=bool(
+                        np.array_equal(np.diag(np.diag(inertia.inertia)), inertia.inertia)
+                    ),
                 )
             )
         frame = model.frames[elastic.tool_frame_id]
@@ -325,23 +329,33 @@ class ChainKernel:
         m_c = 0.0
         c_c = None
         i_c = None
-        eye = np.eye(3)[:, :, None]
-        for idx in range(len(self.joints) - 1, -1, -1):
+        for idx in range(len(self.joints) - 1, self.first_element - 1, -1):
             if idx in by_joint:
                 mb, cb, cols = by_joint[idx]
-                inertia = self.joints[idx].inertia
-                rc = np.stack(np.broadcast_arrays(*cols), axis=1)  # (3, 3, N) rows, cols
-                ri = np.einsum("akn,kl->aln", rc, inertia)
-                ib = np.einsum("aln,bln->abn", ri, rc)
-                if c_c is None:
-                    m_c, c_c, i_c = mb, cb, ib
+                jt = self.joints[idx]
+                # R I R^T = sum_l (R I)[:, l] R[:, l]^T
+                if jt.diagonal_inertia:
+                    ri = [cols[k] * jt.inertia[k, k] for k in range(3)]
                 else:
+                    ri = [_combine_or_zero(cols, jt.inertia[:, k]) for k in range(3)]
+                ib = ri[0][:, None] * cols[0][None]
+                ib += ri[1][:, None] * cols[1][None]
+                ib += ri[2][:, None] * cols[2][None]
+                if c_c is None:
+                    m_c, c_c = mb, cb
+                    i_c = np.array(np.broadcast_to(ib, (3, 3, n)))
+                else:
+                    assert i_c is not None
                     d = cb - c_c
                     total = m_c + mb
                     mu = m_c * mb / total
-                    sq = _dot(d, d)
-                    parallel = eye * sq[None, None] - d[:, None] * d[None, :]
-                    i_c = i_c + ib + mu * parallel
+                    i_c += ib
+                    outer = d[:, None] * d[None, :]
+                    outer *= -mu
+                    i_c += outer
+                    sq = _dot(d, d) * mu
+                    for a in range(3):
+                        i_c[a, a] += sq
                     c_c = c_c + d * (mb / total)
                     m_c = total
             e = element_at.get(idx)
