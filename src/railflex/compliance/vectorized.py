@@ -38,7 +38,7 @@ atan2(|vee(A)|, 1 + tr(A) / 2) with A = R0^T D small and accurate (vee the skew 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -229,7 +229,7 @@ class ChainKernel:
     # -- the nominal pass -----------------------------------------------------------------
     def nominal(
         self, positions: np.ndarray, mass: bool = True, gravity: bool = False
-    ) -> dict[str, np.ndarray]:
+    ) -> dict[str, Any]:
         """Nominal kinematics (and M, gravity) at rigid positions (N, nv).
 
         Returns a state for :meth:`deflect` with ``tool_p`` (3, N), ``tool_r`` (3, 3, N)
@@ -242,9 +242,9 @@ class ChainKernel:
         cols: list[np.ndarray] = [np.eye(3)[:, k : k + 1] for k in range(3)]  # (3, 1) each
         p: np.ndarray = np.zeros((3, 1))
         motions: list[tuple] = []  # per joint: (c, s, cm1) or q, for deflect
-        r_elem: list[list[np.ndarray] | None] = [None] * self.n_e
-        p_elem: list[np.ndarray | None] = [None] * self.n_e
-        bodies: list[tuple[int, float, np.ndarray, np.ndarray]] = []
+        r_elem: list[Any] = [None] * self.n_e  # per element: R0 columns
+        p_elem: list[Any] = [None] * self.n_e  # per element: its point
+        bodies: list[tuple[int, float, np.ndarray, list[np.ndarray]]] = []
         for idx, jt in enumerate(self.joints):
             shift = _combine(cols, jt.t)
             if shift is not None:
@@ -285,7 +285,7 @@ class ChainKernel:
         pe = np.empty((self.n_e, 3, n))
         for e in range(self.n_e):
             jt = self.joints[self._joint_of(e)]
-            axis = _combine(r_elem[e], jt.axis)  # type: ignore[arg-type]
+            axis = _combine_or_zero(r_elem[e], jt.axis)
             w[e] = np.broadcast_to(axis, full)
             pe[e] = np.broadcast_to(p_elem[e], full)
         tool_full = np.broadcast_to(tool_p, full)
@@ -293,7 +293,7 @@ class ChainKernel:
         prismatic = ~self.revolute
         jac[prismatic] = w[prismatic]
         jac *= self.scale[:, None, None]
-        state: dict[str, object] = {
+        state: dict[str, Any] = {
             "tool_p": np.ascontiguousarray(tool_full),
             "tool_r": np.stack([np.broadcast_to(c, full) for c in tool_cols], axis=1),
             "jac": jac,
@@ -310,7 +310,7 @@ class ChainKernel:
             if gravity:
                 g = np.einsum("i,eid->de", self.gravity, forces[0])
                 state["gravity"] = g * self.scale
-        return state  # type: ignore[return-value]
+        return state
 
     def _joint_of(self, element: int) -> int:
         for i, jt in enumerate(self.joints):
@@ -328,7 +328,7 @@ class ChainKernel:
         by_joint = {idx: (m, c, cols) for idx, m, c, cols in bodies}
         m_c = 0.0
         c_c = None
-        i_c = None
+        i_c: Any = None
         for idx in range(len(self.joints) - 1, self.first_element - 1, -1):
             if idx in by_joint:
                 mb, cb, cols = by_joint[idx]
@@ -395,12 +395,10 @@ class ChainKernel:
         return np.ascontiguousarray(np.moveaxis(out, -1, 0))
 
     # -- the deflected pass ---------------------------------------------------------------
-    def deflect(
-        self, state: dict[str, np.ndarray], dtheta: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def deflect(self, state: dict[str, Any], dtheta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tool error (3, N) [m] and rotation error |log3(R0^T R1)| (N,) [rad] for dtheta
         (N, n_e) or (n_e,) [rad] (the same for every configuration)."""
-        n = int(state["n"])  # type: ignore[call-overload]
+        n = int(state["n"])
         dt = np.asarray(dtheta, dtype=float)
         per_config = dt.ndim == 2
         coords = (dt * self.scale).T if per_config else dt * self.scale  # (n_e, N) or (n_e,)
