@@ -428,3 +428,16 @@ def test_evaluator_with_the_numpy_kernel(models):
     np.testing.assert_array_equal(out["error_norm_m"], ref["error_norm_m"])
     names = preset("physical").names
     assert list(out["dominant_element"]) == [names[i] for i in ref["dominant_element"]]
+
+
+def test_evaluator_kernel_option():
+    import argparse
+
+    from railflex.compliance.batch import evaluator_from_args
+
+    with pytest.raises(RailflexError, match="unknown kernel"):
+        PhysicsEvaluator("rail_arm", preset("physical"), kernel="cuda")
+    assert evaluator_from_args(argparse.Namespace(method="modal")).kernel == "loop"
+    ev = evaluator_from_args(argparse.Namespace(method="modal", kernel="numpy"))
+    assert ev.kernel == "numpy"
+    assert ev(np.zeros((3, 7)))["error_norm_m"].shape == (3,)

@@ -625,6 +625,8 @@ class PhysicsEvaluator:
             raise RailflexError(
                 f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}"
             )
+        if self.kernel not in KERNELS:
+            raise RailflexError(f"unknown kernel {self.kernel!r}; choose {' or '.join(KERNELS)}")
         key = (
             self.robot,
             self.rail,
@@ -701,8 +703,9 @@ def evaluator_from_args(args: argparse.Namespace, robot: Any = None) -> PhysicsE
     Reads what :func:`railflex.cli.common.add_robot_arguments` and
     :func:`~railflex.cli.common.add_compliance_arguments` define (``robot``, ``rail``,
     ``travel``, ``tool``, ``compliance``, ``method``, ``inertia``, ``radius``,
-    ``initial_tip``, ``initial_angle``; missing ones take their defaults) and ``load``
-    (``FX,FY,FZ`` [N]) when present. ``robot`` is the loaded Robot, if the caller has it.
+    ``initial_tip``, ``initial_angle``; missing ones take their defaults), ``load``
+    (``FX,FY,FZ`` [N]) and ``kernel`` (``loop`` or ``numpy``) when present. ``robot`` is the
+    loaded Robot, if the caller has it.
     """
     from pathlib import Path
 
@@ -720,6 +723,7 @@ def evaluator_from_args(args: argparse.Namespace, robot: Any = None) -> PhysicsE
         "initial_tip": None,
         "initial_angle": None,
         "load": None,
+        "kernel": "loop",
     }
     full = argparse.Namespace(**{k: getattr(args, k, v) for k, v in defaults.items()})
     if robot is None:
@@ -741,6 +745,7 @@ def evaluator_from_args(args: argparse.Namespace, robot: Any = None) -> PhysicsE
         travel_m=parse_range(full.travel, "--travel"),
         tool=full.tool or robot.tool_frame,
         load_n=load,
+        kernel=full.kernel,
     )
 
 
