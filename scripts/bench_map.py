@@ -6,10 +6,12 @@ peak memory of a large map, to show that it stays bounded.
 
 The evaluator is pluggable: ``--evaluator MODULE:FACTORY`` names a callable that takes a
 :class:`railflex.errormap.RobotSpec` and returns a chunk evaluator, and ``--baseline
-MODULE:FUNC`` a callable ``(spec, positions (N, nv)) -> values`` for the plain loop. Until
-railflex.compliance exists the defaults are the rigid stand-in of ``tests/errormap_standin.py``.
+MODULE:FUNC`` a callable ``(spec, positions (N, nv)) -> values`` for the plain loop. By
+default both come from ``--method`` (railflex's physics, ``railflex.compliance.batch``; the plain
+loop is Pinocchio FK at q and q + dtheta and ``scipy.linalg.eigh(K, M)`` per configuration);
+``--evaluator errormap_standin:RigidStandInEvaluator`` takes the rigid stand-in of the tests.
 
-    python scripts/bench_map.py --samples 200000 --large 2000000 --workers 2
+    python scripts/bench_map.py --method modal --samples 400000 --large 10000000 --workers 2
 """
 
 from __future__ import annotations
@@ -30,8 +32,6 @@ from pathlib import Path
 from typing import Any
 
 TESTS = Path(__file__).resolve().parents[1] / "tests"
-STANDIN_EVALUATOR = "errormap_standin:RigidStandInEvaluator"
-STANDIN_BASELINE = "errormap_standin:plain_loop"
 
 
 def _load(target: str) -> Callable[..., Any]:
@@ -136,6 +136,12 @@ def memory_run(args: argparse.Namespace) -> dict[str, Any]:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="rail_arm", help="robot name or URDF")
+    parser.add_argument(
+        "--method",
+        choices=("paper", "modal", "static"),
+        default="modal",
+        help="physics of the evaluator and of the plain loop (default modal)",
+    )
     parser.add_argument("--rail", help="mount on a rail along x, y or z")
     parser.add_argument(
         "--samples",
@@ -152,8 +158,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--large",
         type=int,
-        default=2_000_000,
-        help="configurations of the memory run; 0 skips it (default 2000000)",
+        default=10_000_000,
+        help="configurations of the memory run; 0 skips it (default 10000000)",
     )
     parser.add_argument(
         "--workers",
@@ -163,8 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--dask", metavar="ADDRESS", help="also run on this Dask scheduler")
     parser.add_argument("--chunk-size", type=int, default=20_000)
-    parser.add_argument("--evaluator", default=STANDIN_EVALUATOR, metavar="MODULE:FACTORY")
-    parser.add_argument("--baseline", default=STANDIN_BASELINE, metavar="MODULE:FUNC")
+    parser.add_argument("--evaluator", metavar="MODULE:FACTORY", help="default: from --method")
+    parser.add_argument("--baseline", metavar="MODULE:FUNC", help="default: from --method")
     parser.add_argument(
         "--tracemalloc",
         action="store_true",
@@ -177,6 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    args.evaluator = args.evaluator or f"railflex.compliance.batch:{args.method}_evaluator"
+    args.baseline = args.baseline or f"railflex.compliance.batch:{args.method}_baseline"
     if args.memory_run:
         print(json.dumps(memory_run(args)))
         return 0
