@@ -114,7 +114,7 @@ CASES = [
 def test_agrees_with_analyze(models, case, method, convention):
     elastic = models[case]
     positions = random_positions(elastic)
-    out = evaluate_batch(elastic, positions, method, convention=convention)
+    out = evaluate_batch(elastic, positions, method, convention=convention, kernel="loop")
     if convention == "local":
         assert_agrees(elastic, positions, out, method)
     else:
@@ -125,14 +125,16 @@ def test_agrees_with_analyze(models, case, method, convention):
 def test_modal_with_jacobi_agrees_with_analyze(models, case):
     elastic = models[case]
     positions = random_positions(elastic, seed=11)
-    out = evaluate_batch(elastic, positions, "modal", solver="jacobi")
+    out = evaluate_batch(elastic, positions, "modal", solver="jacobi", kernel="loop")
     assert_agrees(elastic, positions, out, "modal", position_ulps=4, rtol=APPROX_RTOL)
 
 
 def test_local_lapack_modal_is_analyze_bit_for_bit(models):
     elastic = models["physical"]
     positions = random_positions(elastic, n=50)
-    out = evaluate_batch(elastic, positions, "modal", convention="local", solver="lapack")
+    out = evaluate_batch(
+        elastic, positions, "modal", convention="local", solver="lapack", kernel="loop"
+    )
     for i, x in enumerate(positions):
         ref = analyze(elastic, x, "modal").error.position_m
         got = [out[f"error_{c}_m"][i] for c in "xyz"]
@@ -144,7 +146,7 @@ def test_static_with_tool_load(models, case):
     elastic = models[case]
     positions = random_positions(elastic, n=50, seed=3)
     load = np.array([10.0, -20.0, -50.0])
-    out = evaluate_batch(elastic, positions, "static", load_n=load)
+    out = evaluate_batch(elastic, positions, "static", load_n=load, kernel="loop")
     assert_agrees(elastic, positions, out, "static", load)
 
 

@@ -488,13 +488,20 @@ def test_cli_map_physics_agrees_with_analyze(tmp_path: Path, capsys, method: str
         x = np.array([table[n][i] for n in names])
         ref = analyze(elastic, x, method)
         got = np.array([table[f"error_{c}_m"][i] for c in "xyz"])
+        # analyze forms p(q + dtheta) - p(q) from two positions up to ~2 m from the origin
+        # (rail travel plus reach), so its error carries a few roundings of 2 m; the map's
+        # kernel propagates the difference itself (tests/test_vectorized.py).
+        floor = 4 * np.finfo(float).eps * 2.0
+        scale = np.abs(ref.error.position_m).max()
         np.testing.assert_allclose(
-            got, ref.error.position_m, rtol=1e-12, atol=1e-12 * np.abs(ref.error.position_m).max()
+            got, ref.error.position_m, rtol=1e-12, atol=1e-12 * scale + floor
         )
-        np.testing.assert_allclose(table["error_norm_m"][i], ref.error.norm_m, rtol=1e-12)
+        np.testing.assert_allclose(
+            table["error_norm_m"][i], ref.error.norm_m, rtol=1e-12, atol=floor
+        )
         np.testing.assert_allclose(table["omega_min_rad_s"][i], ref.omega_rad_s.min(), rtol=1e-12)
         worst = max(worst, ref.error.norm_m)
-    np.testing.assert_allclose(summary["error_norm_max_m"], worst, rtol=1e-12)
+    np.testing.assert_allclose(summary["error_norm_max_m"], worst, rtol=1e-12, atol=floor)
 
 
 def test_cli_map_json_and_text(tmp_path, monkeypatch, capsys) -> None:

@@ -437,7 +437,7 @@ def test_evaluator_kernel_option():
 
     with pytest.raises(RailflexError, match="unknown kernel"):
         PhysicsEvaluator("rail_arm", preset("physical"), kernel="cuda")
-    assert evaluator_from_args(argparse.Namespace(method="modal")).kernel == "loop"
-    ev = evaluator_from_args(argparse.Namespace(method="modal", kernel="numpy"))
-    assert ev.kernel == "numpy"
+    assert evaluator_from_args(argparse.Namespace(method="modal")).kernel == "numpy"
+    ev = evaluator_from_args(argparse.Namespace(method="modal", kernel="loop"))
+    assert ev.kernel == "loop"
     assert ev(np.zeros((3, 7)))["error_norm_m"].shape == (3,)

@@ -115,6 +115,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="discard an unfinished run of other arguments at --out",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--kernel",
+        choices=("numpy", "loop"),
+        default="numpy",
+        help="numpy: vectorised kinematics and M(q), several times faster (default); loop: "
+        "Pinocchio per configuration, bit for bit the arithmetic of railflex analyze",
+    )
     add_json_argument(parser)
     parser.set_defaults(run=run)
 

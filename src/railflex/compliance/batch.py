@@ -377,7 +377,7 @@ def evaluate_batch(
     load_n: Sequence[float] | np.ndarray | None = None,
     solver: str = "lapack",
     convention: str = "local",
-    kernel: str = "loop",
+    kernel: str = "numpy",
 ) -> dict[str, np.ndarray]:
     """The map columns at N configurations, equal to :func:`analyze` at each one.
 
@@ -617,7 +617,7 @@ class PhysicsEvaluator:
     solver: str = "lapack"
     convention: str = "local"
     element_names: bool = True
-    kernel: str = "loop"
+    kernel: str = "numpy"
     _cache_key: tuple[Any, ...] = field(init=False, repr=False, compare=False, default=())
 
     def __post_init__(self) -> None:
@@ -723,7 +723,7 @@ def evaluator_from_args(args: argparse.Namespace, robot: Any = None) -> PhysicsE
         "initial_tip": None,
         "initial_angle": None,
         "load": None,
-        "kernel": "loop",
+        "kernel": "numpy",
     }
     full = argparse.Namespace(**{k: getattr(args, k, v) for k, v in defaults.items()})
     if robot is None:
