@@ -602,3 +602,32 @@ def test_bench_script_runs(tmp_path: Path) -> None:
         "--json",
     ]
     assert bench.main(argv) == 0
+
+
+def test_thread_pool_gives_the_in_process_file(tmp_path: Path) -> None:
+    """The physics evaluator declares itself thread-safe: ``auto`` runs it on threads, and the
+    file equals the one evaluated in this process, row for row."""
+    from railflex.compliance import preset
+    from railflex.compliance.batch import PhysicsEvaluator
+    from railflex.robot import load_robot
+
+    evaluator = PhysicsEvaluator("rail_arm", preset("physical"), method="modal")
+    assert evaluator.thread_safe
+    space = JointSpace.from_robot(load_robot("rail_arm"))
+    sampler = SobolSampler(space, 5000, seed=2)
+    one = run_map(
+        sampler, evaluator, tmp_path / "one.parquet", chunk_size=700, workers=1, progress=False
+    )
+    two = run_map(
+        sampler,
+        evaluator,
+        tmp_path / "two.parquet",
+        chunk_size=700,
+        workers=2,
+        progress=False,
+        parallel="threads",
+    )
+    assert one.rows == two.rows == 5000
+    assert pq.read_table(tmp_path / "one.parquet").equals(pq.read_table(tmp_path / "two.parquet"))
+    with pytest.raises(ConfigurationError, match="parallel must be"):
+        run_map(sampler, evaluator, tmp_path / "x.parquet", parallel="gpu")

@@ -116,6 +116,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
+        "--parallel",
+        choices=("auto", "threads", "processes"),
+        default="auto",
+        help="how --workers run: threads (no pickling; railflex's physics releases the GIL), "
+        "processes, or auto (threads for railflex's physics; default)",
+    )
+    parser.add_argument(
         "--kernel",
         choices=("numpy", "loop"),
         default="numpy",
@@ -204,6 +211,7 @@ def run(args: argparse.Namespace) -> int:
             dask=args.dask,
             progress=False if args.no_progress else None,
             restart=args.restart,
+            parallel=args.parallel,
             key=run_options,
             metadata={"railflex.run": run_options},
         )

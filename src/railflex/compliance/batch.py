@@ -44,7 +44,7 @@ import time
 import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import pinocchio as pin
@@ -619,6 +619,9 @@ class PhysicsEvaluator:
     element_names: bool = True
     kernel: str = "numpy"
     _cache_key: tuple[Any, ...] = field(init=False, repr=False, compare=False, default=())
+    #: Each thread builds its own robot and Pinocchio data, and numpy/LAPACK release the GIL:
+    #: the map runner may evaluate chunks on threads (no pickling of chunks and results).
+    thread_safe: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:

@@ -19,7 +19,7 @@ import sys
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
@@ -127,6 +127,25 @@ class _Pool(_Backend):
 
     def submit(self, positions: np.ndarray) -> Future[pa.Table]:
         return self.executor.submit(_pool_task, positions)
+
+    def close(self, wait: bool = True) -> None:
+        self.executor.shutdown(wait=wait, cancel_futures=True)
+
+
+class _Threads(_Backend):
+    """Chunks on a thread pool in this process: for evaluators that declare ``thread_safe``
+    (their numpy and LAPACK work releases the GIL), with no pickling of chunks or results."""
+
+    def __init__(self, job: _Job, workers: int):
+        self.window = 2 * workers
+        self.job = job
+        setup = getattr(job.evaluator, "setup", None)
+        if callable(setup):
+            setup()
+        self.executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="railflex")
+
+    def submit(self, positions: np.ndarray) -> Future[pa.Table]:
+        return self.executor.submit(self.job, positions)
 
     def close(self, wait: bool = True) -> None:
         self.executor.shutdown(wait=wait, cancel_futures=True)
@@ -243,6 +262,7 @@ def run_map(
     error_column: str = ERROR_COLUMN,
     mp_context: Any = None,
     on_chunk: Callable[[int], None] | None = None,
+    parallel: str = "auto",
 ) -> MapSummary:
     """Evaluate every configuration of ``sampler`` and stream the results to ``out``.
 
@@ -262,6 +282,9 @@ def run_map(
         metadata: Extra key-value pairs for the Parquet schema metadata (JSON-encoded).
         error_column: Column of the error norm [m] that the summary is about.
         mp_context: multiprocessing context of the pool (default forkserver, else spawn).
+        parallel: How ``workers`` > 1 run: ``processes`` (a process pool), ``threads`` (a thread
+            pool in this process: no pickling, for evaluators whose work releases the GIL) or
+            ``auto`` (threads when the evaluator says ``thread_safe = True``, else processes).
         on_chunk: Called with the chunk index after each newly evaluated chunk is stored
             (progress reporting; tests raise from it to simulate a kill).
 
@@ -287,6 +310,8 @@ def run_map(
         workers = os.cpu_count() or 1
     if int(workers) != workers or workers < 1:
         raise ConfigurationError(f"workers must be a whole number >= 1, got {workers}")
+    if parallel not in ("auto", "threads", "processes"):
+        raise ConfigurationError(f"parallel must be auto, threads or processes, got {parallel!r}")
     space = sampler.space
     meta = {
         "railflex.version": __version__,
@@ -331,6 +356,10 @@ def run_map(
                 backend = _Dask(job, dask, dask_timeout_s)
             elif workers == 1 or len(todo) == 1:
                 backend = _InProcess(job)
+            elif parallel == "threads" or (
+                parallel == "auto" and getattr(evaluator, "thread_safe", False)
+            ):
+                backend = _Threads(job, min(workers, len(todo)))
             else:
                 backend = _Pool(job, min(workers, len(todo)), mp_context)
         if backend is not None:

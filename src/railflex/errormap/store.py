@@ -215,7 +215,10 @@ class StreamWriter:
                     for f in schema
                     if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)
                 ]
-                self._writer: Any = pq.ParquetWriter(self.partial, schema, use_dictionary=text)
+                # LZ4: snappy (the default) costs twice the CPU and saves ~nothing on floats.
+                self._writer: Any = pq.ParquetWriter(
+                    self.partial, schema, use_dictionary=text, compression="lz4"
+                )
             else:
                 import pyarrow.csv as pacsv
 
