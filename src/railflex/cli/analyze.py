@@ -9,15 +9,15 @@ import numpy as np
 from railflex.cli.common import (
     add_compliance_arguments,
     add_json_argument,
+    add_load_argument,
     add_robot_arguments,
     elastic_from_args,
     emit_json,
-    parse_floats,
+    parse_load,
     parse_positions,
     robot_from_args,
 )
 from railflex.compliance import analyze
-from railflex.exceptions import RailflexError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -31,9 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="Q1,...,Qn",
         help="joint positions [rad, m for prismatic], model order; default home",
     )
-    parser.add_argument(
-        "--load", metavar="FX,FY,FZ", help="force on the tool [N], world axes (method static)"
-    )
+    add_load_argument(parser)
     add_json_argument(parser)
     parser.set_defaults(run=run)
 
@@ -42,13 +40,7 @@ def run(args: argparse.Namespace) -> int:
     robot = robot_from_args(args)
     positions = parse_positions(args.q, robot)
     elastic = elastic_from_args(args, robot)
-    load = None
-    if args.load is not None:
-        if args.method != "static":
-            raise RailflexError("--load applies to --method static only")
-        load = parse_floats(args.load, "--load")
-        if load.size != 3:
-            raise RailflexError(f"--load takes three numbers FX,FY,FZ [N], got {load.size}")
+    load = parse_load(args.load, args.method)
     result = analyze(elastic, positions, args.method, load_n=load)
     if args.json:
         emit_json(result.to_dict())

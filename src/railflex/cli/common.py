@@ -97,6 +97,25 @@ def parse_positions(text: str | None, robot: Robot) -> np.ndarray:
     return values
 
 
+def add_load_argument(parser: argparse.ArgumentParser) -> None:
+    """--load FX,FY,FZ (method static)."""
+    parser.add_argument(
+        "--load", metavar="FX,FY,FZ", help="force on the tool [N], world axes (method static)"
+    )
+
+
+def parse_load(text: str | None, method: str) -> np.ndarray | None:
+    """``--load`` into a force (3,) [N], or None; only with ``--method static``."""
+    if text is None:
+        return None
+    if method != "static":
+        raise RailflexError("--load applies to --method static only")
+    load = parse_floats(text, "--load")
+    if load.size != 3:
+        raise RailflexError(f"--load takes three numbers FX,FY,FZ [N], got {load.size}")
+    return load
+
+
 def emit_json(payload: dict[str, Any]) -> None:
     json.dump(payload, sys.stdout, allow_nan=False, default=_to_builtin)
     sys.stdout.write("\n")

@@ -17,6 +17,7 @@ from typing import Any
 from railflex.cli.common import (
     add_compliance_arguments,
     add_json_argument,
+    add_load_argument,
     add_robot_arguments,
     emit_json,
     parse_range,
@@ -51,6 +52,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_robot_arguments(parser)
     add_compliance_arguments(parser)
+    add_load_argument(parser)
     which = parser.add_mutually_exclusive_group(required=True)
     which.add_argument(
         "--grid",

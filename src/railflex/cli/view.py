@@ -19,13 +19,14 @@ import numpy as np
 
 from railflex.cli.common import (
     add_compliance_arguments,
+    add_load_argument,
     add_robot_arguments,
     elastic_from_args,
-    parse_floats,
+    parse_load,
     parse_positions,
     robot_from_args,
 )
-from railflex.exceptions import OutputError, ParameterError, RailflexError
+from railflex.exceptions import OutputError, ParameterError
 from railflex.robot import Robot
 
 if TYPE_CHECKING:
@@ -50,9 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_robot_arguments(parser)
     add_compliance_arguments(parser)
-    parser.add_argument(
-        "--load", metavar="FX,FY,FZ", help="force on the tool [N], world axes (method static)"
-    )
+    add_load_argument(parser)
     motion = parser.add_mutually_exclusive_group()
     motion.add_argument(
         "--animate",
@@ -256,13 +255,7 @@ def _deflection(
     from railflex.compliance import analyze
 
     elastic = elastic_from_args(args, robot)
-    load = None
-    if args.load is not None:
-        if args.method != "static":
-            raise RailflexError("--load applies to --method static only")
-        load = parse_floats(args.load, "--load")
-        if load.size != 3:
-            raise RailflexError(f"--load takes three numbers FX,FY,FZ [N], got {load.size}")
+    load = parse_load(args.load, args.method)
     return elastic, analyze(elastic, positions, args.method, load_n=load)
 
 

@@ -712,7 +712,7 @@ def evaluator_from_args(args: argparse.Namespace, robot: Any = None) -> PhysicsE
     """
     from pathlib import Path
 
-    from railflex.cli.common import elastic_from_args, parse_floats, parse_range, robot_from_args
+    from railflex.cli.common import elastic_from_args, parse_load, parse_range, robot_from_args
 
     defaults = {
         "robot": "rail_arm",
@@ -734,12 +734,8 @@ def evaluator_from_args(args: argparse.Namespace, robot: Any = None) -> PhysicsE
     elastic = elastic_from_args(full, robot)
     source = Path(str(full.robot)).expanduser()
     name = str(source.resolve()) if source.is_file() else str(full.robot)  # workers may cd
-    load = None
-    if full.load is not None:
-        values = parse_floats(full.load, "--load")
-        if values.size != 3:
-            raise RailflexError("--load takes three numbers FX,FY,FZ [N]")
-        load = (float(values[0]), float(values[1]), float(values[2]))
+    force = parse_load(full.load, full.method)
+    load = None if force is None else (float(force[0]), float(force[1]), float(force[2]))
     return PhysicsEvaluator(
         robot=name,
         spec=elastic.spec,
