@@ -18,7 +18,6 @@ from railflex.compliance.batch import (
     PhysicsEvaluator,
     evaluate_batch,
     evaluator_from_args,
-    jacobi_eigh,
     log3_norm,
     solve_modes_batch,
 )
@@ -65,7 +64,7 @@ def assert_agrees(
     """Each row equals analyze at that configuration to RTOL (absolute floor RTOL * max|e|).
 
     ``position_ulps``: for a path that is not analyze's arithmetic bit for bit (M from the
-    WORLD crba, the Jacobi eigensolver), the error e = p(q + dtheta) - p(q) also gets a floor
+    WORLD crba), the error e = p(q + dtheta) - p(q) also gets a floor
     of that many roundings of the tool position, eps |p|: a difference of two positions of
     about 1 m cannot be closer than that, which is 1e-12 of a 0.2 mm error. ``rtol``: such
     a path also perturbs M at rounding (5e-15 relative), and the modes of the graded S M S
@@ -121,20 +120,10 @@ def test_agrees_with_analyze(models, case, method, convention):
         assert_agrees(elastic, positions, out, method, position_ulps=4, rtol=APPROX_RTOL)
 
 
-@pytest.mark.parametrize("case", ["physical", "ur5_auto"])
-def test_modal_with_jacobi_agrees_with_analyze(models, case):
-    elastic = models[case]
-    positions = random_positions(elastic, seed=11)
-    out = evaluate_batch(elastic, positions, "modal", solver="jacobi", kernel="loop")
-    assert_agrees(elastic, positions, out, "modal", position_ulps=4, rtol=APPROX_RTOL)
-
-
 def test_local_lapack_modal_is_analyze_bit_for_bit(models):
     elastic = models["physical"]
     positions = random_positions(elastic, n=50)
-    out = evaluate_batch(
-        elastic, positions, "modal", convention="local", solver="lapack", kernel="loop"
-    )
+    out = evaluate_batch(elastic, positions, "modal", convention="local", kernel="loop")
     for i, x in enumerate(positions):
         ref = analyze(elastic, x, "modal").error.position_m
         got = [out[f"error_{c}_m"][i] for c in "xyz"]
@@ -181,8 +170,6 @@ def test_bad_input(models):
         evaluate_batch(elastic, np.full((2, 7), np.nan), "modal")
     with pytest.raises(RailflexError, match="unknown method"):
         evaluate_batch(elastic, np.zeros((2, 7)), "exact")
-    with pytest.raises(RailflexError, match="eigensolver"):
-        evaluate_batch(elastic, np.zeros((2, 7)), "modal", solver="qr")
 
 
 @pytest.mark.parametrize("method", ["paper", "modal", "static"])
@@ -197,35 +184,18 @@ def test_singular_mass_matrix_raises_as_analyze(models, method):
     assert str(got.value) == str(ref.value)
 
 
-def test_jacobi_matches_lapack_on_graded_matrices():
-    rng = np.random.default_rng(0)
-    a = rng.standard_normal((64, 7, 7))
-    spd = a @ np.swapaxes(a, 1, 2) + 0.1 * np.eye(7)
-    scale = np.logspace(0, -5, 7)  # graded, like S M S
-    graded = spd * scale[:, None] * scale[None, :]
-    w, v = jacobi_eigh(graded)
-    w_ref, _ = np.linalg.eigh(graded)
-    np.testing.assert_allclose(w, w_ref, rtol=1e-9, atol=1e-15 * np.abs(w_ref).max())
-    np.testing.assert_allclose(
-        v @ np.swapaxes(v, 1, 2), np.broadcast_to(np.eye(7), v.shape), atol=1e-13
-    )
-    recon = v @ (w[:, :, None] * np.swapaxes(v, 1, 2))
-    np.testing.assert_allclose(recon, graded, atol=1e-14 * np.abs(graded).max())
-
-
 def test_solve_modes_batch_matches_solve_modes():
     rng = np.random.default_rng(1)
     a = rng.standard_normal((10, 5, 5))
     mass = a @ np.swapaxes(a, 1, 2) + np.eye(5)
     kappa = rng.uniform(1e3, 1e6, 5)
-    for solver in ("lapack", "jacobi"):
-        got = solve_modes_batch(kappa, mass, solver)
-        for i in range(10):
-            ref = solve_modes(kappa, mass[i])
-            np.testing.assert_allclose(got.omega_rad_s[i], ref.omega_rad_s, rtol=1e-12)
-            # modes up to sign
-            signs = np.sign(np.sum(got.modes[i] * ref.modes, axis=0))
-            np.testing.assert_allclose(got.modes[i] * signs, ref.modes, rtol=1e-9, atol=1e-12)
+    got = solve_modes_batch(kappa, mass)
+    for i in range(10):
+        ref = solve_modes(kappa, mass[i])
+        np.testing.assert_allclose(got.omega_rad_s[i], ref.omega_rad_s, rtol=1e-12)
+        # modes up to sign
+        signs = np.sign(np.sum(got.modes[i] * ref.modes, axis=0))
+        np.testing.assert_allclose(got.modes[i] * signs, ref.modes, rtol=1e-9, atol=1e-12)
 
 
 def test_log3_norm_matches_pinocchio():

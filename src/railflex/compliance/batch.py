@@ -15,13 +15,12 @@ everything else for the whole batch in numpy:
   ``computeJointJacobians`` alone when M is not needed (J_e given: M = diag(J) is the same
   for every q, so are the modes and, for the paper's method and the modal bound, dtheta);
 - the eigenproblem of S M S (S = K^-1/2) by numpy's batched LAPACK eigh (the routine analyze
-  uses, so the default path is analyze's arithmetic bit for bit), or by a batched cyclic
-  Jacobi (``solver="jacobi"``: more accurate on the graded S M S, but slower here: it needs
-  four sweeps), the bound, the log3 of the rotation error and the dominant element are
-  array operations over the batch.
+  uses, so the loop path is analyze's arithmetic bit for bit), the bound, the log3 of the
+  rotation error and the dominant element are array operations over the batch.
 
 Measured on the 2-core machine (14-dof augmented rail arm, per process): crba about 3-4 us,
-LAPACK eigh about 4-5 us per 7x7 matrix, Jacobi 10-17 us; scripts/bench_batch.py prints
+LAPACK eigh about 4-5 us per 7x7 matrix (a batched Jacobi in numpy was tried: 10-17 us);
+scripts/bench_batch.py prints
 the throughputs.
 
 ``kernel="numpy"`` replaces the Pinocchio calls by :mod:`railflex.compliance.vectorized`:
@@ -148,66 +147,6 @@ def _kernel(elastic: ElasticModel) -> _Kernel:
 # -- the batched eigenproblem --------------------------------------------------------------
 
 
-def jacobi_eigh(
-    matrices: np.ndarray, tol: float = 1e-15, max_sweeps: int = 30
-) -> tuple[np.ndarray, np.ndarray]:
-    """Eigenvalues (ascending) and eigenvectors of symmetric matrices, batched (cyclic Jacobi).
-
-    Args:
-        matrices: Symmetric matrices, shape (N, n, n).
-        tol: Stop when every off-diagonal entry is below ``tol`` times the smaller of its two
-            diagonal entries (relative accuracy for graded matrices such as S M S).
-        max_sweeps: Upper bound on the sweeps.
-
-    Returns:
-        (w, v): w shape (N, n) ascending; v shape (N, n, n), eigenvectors as columns.
-    """
-    a = np.array(np.moveaxis(matrices, 0, -1), dtype=float, order="C")  # (n, n, N)
-    n = a.shape[0]
-    v = np.zeros_like(a)
-    for i in range(n):
-        v[i, i] = 1.0
-    pairs = [(p, q) for p in range(n - 1) for q in range(p + 1, n)]
-    for _ in range(max_sweeps):
-        diag = np.abs(np.einsum("iij->ij", a))
-        off = max(
-            float(np.max(np.abs(a[p, q]) / np.maximum(np.minimum(diag[p], diag[q]), 1e-300)))
-            for p, q in pairs
-        )
-        if off <= tol:
-            break
-        for p, q in pairs:
-            apq = a[p, q]
-            app = a[p, p]
-            aqq = a[q, q]
-            nonzero = apq != 0.0
-            safe = np.where(nonzero, apq, 1.0)
-            theta = (aqq - app) / (2.0 * safe)
-            t = np.sign(theta) / (np.abs(theta) + np.sqrt(theta * theta + 1.0))
-            t[theta == 0.0] = 1.0
-            t = np.where(nonzero, t, 0.0)
-            c = 1.0 / np.sqrt(t * t + 1.0)
-            s = t * c
-            ap = a[p].copy()
-            aq = a[q].copy()
-            a[p] = c * ap - s * aq
-            a[q] = s * ap + c * aq
-            ap = a[:, p].copy()
-            aq = a[:, q].copy()
-            a[:, p] = c * ap - s * aq
-            a[:, q] = s * ap + c * aq
-            vp = v[:, p].copy()
-            vq = v[:, q].copy()
-            v[:, p] = c * vp - s * vq
-            v[:, q] = s * vp + c * vq
-    w = np.moveaxis(np.einsum("iij->ij", a), 0, -1)  # (N, n)
-    vectors = np.moveaxis(v, -1, 0)  # (N, n, n)
-    order = np.argsort(w, axis=1)
-    w = np.take_along_axis(w, order, axis=1)
-    vectors = np.take_along_axis(vectors, order[:, None, :], axis=2)
-    return w, vectors
-
-
 def _modes_from_scaled(s: np.ndarray, mu: np.ndarray, psi: np.ndarray) -> ModalSolution:
     """As :func:`railflex.compliance.solve_modes` after its eigh (the same operations)."""
     mu, psi = mu[..., ::-1], psi[..., ::-1]
@@ -216,11 +155,11 @@ def _modes_from_scaled(s: np.ndarray, mu: np.ndarray, psi: np.ndarray) -> ModalS
     return ModalSolution(omega, modes)
 
 
-def solve_modes_batch(kappa: np.ndarray, mass: np.ndarray, solver: str = "lapack") -> ModalSolution:
-    """:func:`railflex.compliance.solve_modes` for masses (N, n, n), by LAPACK or by Jacobi."""
+def solve_modes_batch(kappa: np.ndarray, mass: np.ndarray) -> ModalSolution:
+    """:func:`railflex.compliance.solve_modes` for masses (N, n, n)."""
     s = 1.0 / np.sqrt(kappa)
     scaled = mass * s[..., :, None] * s[..., None, :]
-    mu, psi = jacobi_eigh(scaled) if solver == "jacobi" else np.linalg.eigh(scaled)
+    mu, psi = np.linalg.eigh(scaled)
     return _modes_from_scaled(s, mu, psi)
 
 
@@ -375,7 +314,6 @@ def evaluate_batch(
     positions: np.ndarray,
     method: str = "modal",
     load_n: Sequence[float] | np.ndarray | None = None,
-    solver: str = "lapack",
     convention: str = "local",
     kernel: str = "numpy",
 ) -> dict[str, np.ndarray]:
@@ -386,10 +324,8 @@ def evaluate_batch(
         positions: Joint positions, shape (N, nv) [rad or m], model order.
         method: ``paper``, ``modal`` or ``static`` (as :func:`analyze`).
         load_n: Force on the tool [N], world axes, shape (3,) (static only; default zero).
-        solver: Eigensolver of the modal problem: ``lapack`` (numpy's batched eigh, the
-            routine analyze uses) or ``jacobi`` (batched cyclic Jacobi in numpy).
         convention: How M(q) is computed: ``local`` (analyze's crba, bit for bit, then
-            computeJointJacobians; with ``lapack`` the modal error is analyze's bit for bit)
+            computeJointJacobians; the modal error is then analyze's bit for bit)
             or ``world`` (one crba in the WORLD convention, which also leaves the poses and
             Jacobians in data: about 20% faster; M equal to rounding, so the error differs from
             analyze's by a few roundings of the tool position, ~1e-16 m).
@@ -415,8 +351,6 @@ def evaluate_batch(
         raise RailflexError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
     if convention not in ("local", "world"):
         raise RailflexError(f"unknown crba convention {convention!r}; choose local or world")
-    if solver not in ("lapack", "jacobi"):
-        raise RailflexError(f"unknown eigensolver {solver!r}; choose lapack or jacobi")
     if kernel not in KERNELS:
         raise RailflexError(f"unknown kernel {kernel!r}; choose {' or '.join(KERNELS)}")
     robot = elastic.robot
@@ -433,12 +367,12 @@ def evaluate_batch(
     k = _kernel(elastic)
     if kernel == "numpy" and k.vector is not None:
         parts = [
-            _evaluate_block_numpy(elastic, k, x[s : s + NUMPY_BLOCK], method, load, solver)
+            _evaluate_block_numpy(elastic, k, x[s : s + NUMPY_BLOCK], method, load)
             for s in range(0, len(x), NUMPY_BLOCK)
         ]
     else:
         parts = [
-            _evaluate_block(elastic, k, x[s : s + BLOCK], method, load, solver, convention)
+            _evaluate_block(elastic, k, x[s : s + BLOCK], method, load, convention)
             for s in range(0, len(x), BLOCK)
         ]
     if not parts:
@@ -457,7 +391,6 @@ def _deviations(
     n: int,
     method: str,
     mass: np.ndarray | None,
-    solver: str,
     rigid_q: Callable[[int], np.ndarray],
 ) -> tuple[np.ndarray | None, np.ndarray]:
     """(dtheta (N, n_e) or (n_e,) when the same for every q, None for ``static``; the lowest
@@ -484,10 +417,7 @@ def _deviations(
         return paper_max_deviation(omega, k.dtheta0, k.rate0), omega.min(axis=1)
     s = 1.0 / np.sqrt(k.kappa)
     scaled = mass * s[:, None] * s[None, :]
-    if solver == "jacobi":
-        mu, psi = jacobi_eigh(scaled)
-    else:
-        mu, psi = np.linalg.eigh(scaled)
+    mu, psi = np.linalg.eigh(scaled)
     _check_mass(elastic, k, mass, rigid_q, mu)
     solution = _modes_from_scaled(s, mu, psi)
     if method == "modal":
@@ -502,16 +432,13 @@ def _evaluate_block(
     x: np.ndarray,
     method: str,
     load: np.ndarray,
-    solver: str,
     convention: str,
 ) -> dict[str, np.ndarray]:
     n = len(x)
     q_aug = k.configurations(x)
     given = k.given_inertia
     mass, pose0, jac = _kinematics_loop(k, q_aug, None if given is not None else convention)
-    dtheta, omega_min = _deviations(
-        elastic, k, n, method, mass, solver, lambda i: q_aug[i, k.q_index]
-    )
+    dtheta, omega_min = _deviations(elastic, k, n, method, mass, lambda i: q_aug[i, k.q_index])
     if method == "static":
         force = _gravity(k, q_aug) + np.einsum("nie,i->ne", jac[:, :3], load)
         dtheta = force / k.kappa
@@ -544,7 +471,6 @@ def _evaluate_block_numpy(
     x: np.ndarray,
     method: str,
     load: np.ndarray,
-    solver: str,
 ) -> dict[str, np.ndarray]:
     """As :func:`_evaluate_block` with the vectorised kernel (:mod:`.vectorized`)."""
     vector = k.vector
@@ -553,7 +479,7 @@ def _evaluate_block_numpy(
     state = vector.nominal(x, mass=k.given_inertia is None, gravity=method == "static")
     robot = elastic.robot
     dtheta, omega_min = _deviations(
-        elastic, k, n, method, state.get("mass"), solver, lambda i: robot.q_from_positions(x[i])
+        elastic, k, n, method, state.get("mass"), lambda i: robot.q_from_positions(x[i])
     )
     jac = state["jac"]  # (n_e, 3, N)
     if method == "static":
@@ -599,7 +525,6 @@ class PhysicsEvaluator:
         tool: Tool frame, or None for the default.
         package_dirs: Extra folders for ``package://`` meshes.
         load_n: Tool force [N] for ``static``, world axes, or None.
-        solver: Eigensolver (``lapack`` or ``jacobi``).
         convention: crba convention (``world`` or ``local``, see :func:`evaluate_batch`).
         element_names: True to return ``dominant_element`` as the element's name (string
             column, as :data:`railflex.errormap.PHYSICS_COLUMNS`), False for its index (int32).
@@ -614,7 +539,6 @@ class PhysicsEvaluator:
     tool: str | None = None
     package_dirs: tuple[str, ...] = ()
     load_n: tuple[float, float, float] | None = None
-    solver: str = "lapack"
     convention: str = "local"
     element_names: bool = True
     kernel: str = "numpy"
@@ -690,7 +614,6 @@ class PhysicsEvaluator:
             positions,
             self.method,
             self.load_n,
-            self.solver,
             self.convention,
             self.kernel,
         )
