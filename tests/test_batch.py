@@ -8,11 +8,13 @@ import pickle
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
+import physics_cases
 import pinocchio as pin
 import pyarrow as pa
 import pytest
+from physics_cases import elastic_models
 
-from railflex.compliance import ElasticModel, analyze, auto_spec, preset
+from railflex.compliance import ElasticModel, analyze, preset
 from railflex.compliance.batch import (
     BATCH_COLUMNS,
     PhysicsEvaluator,
@@ -23,7 +25,6 @@ from railflex.compliance.batch import (
 )
 from railflex.compliance.modal import solve_modes
 from railflex.exceptions import ConfigurationError, RailflexError, SingularMassMatrixError
-from railflex.robot import load_robot
 
 RTOL = 1e-12
 #: For the paths that are not analyze's arithmetic (WORLD crba, Jacobi): see assert_agrees.
@@ -33,23 +34,11 @@ N_CONFIGS = 200
 
 @pytest.fixture(scope="module")
 def models() -> dict[str, ElasticModel]:
-    arm = load_robot("rail_arm")
-    ur5 = load_robot("ur5", rail="x")
-    given = preset("paper").given_inertia_kg_m2
-    assert given is not None
-    return {
-        "physical": ElasticModel(arm, preset("physical")),
-        "paper": ElasticModel(arm, preset("paper")),
-        "physical_given_j": ElasticModel(arm, preset("physical").with_inertia(list(given))),
-        "ur5_auto": ElasticModel(ur5, auto_spec(ur5.model, ur5.tool_frame, radius_m=0.03)),
-    }
+    return elastic_models()
 
 
 def random_positions(elastic: ElasticModel, n: int = N_CONFIGS, seed: int = 7) -> np.ndarray:
-    robot = elastic.robot
-    lo = np.maximum(robot.lower_limits, -np.pi)
-    hi = np.minimum(robot.upper_limits, np.pi)
-    return np.random.default_rng(seed).uniform(lo, hi, size=(n, robot.nv))
+    return physics_cases.random_positions(elastic, n, seed)
 
 
 def assert_agrees(
