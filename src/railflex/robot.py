@@ -108,7 +108,7 @@ class Robot:
         if self._geometry is None:
             if self._source is None:
                 raise RobotLoadError(f"robot {self.name!r} has no geometry source")
-            _, visual, collision = _build(self._source, geometry=True)
+            _, visual, collision, _ = _build(self._source, geometry=True)
             self._geometry = (visual, collision)
         return self._geometry
 
@@ -245,7 +245,8 @@ def _main_chain(model: pin.Model) -> list[int]:
 
 def _build(
     source: _Source, geometry: bool
-) -> tuple[pin.Model, pin.GeometryModel | None, pin.GeometryModel | None]:
+) -> tuple[pin.Model, pin.GeometryModel | None, pin.GeometryModel | None, tuple[str, ...]]:
+    """The serial-chain model (and its geometry), and the joints held fixed to make it one."""
     path = source.urdf_path
     dirs = [str(d) for d in source.package_dirs]
     try:
@@ -283,11 +284,9 @@ def _build(
                 f"{path}: cannot hold the side joints {', '.join(locked_names)} fixed "
                 f"(Pinocchio: {exc}); give a URDF of the serial chain alone"
             ) from exc
-    source.locked = locked_names
-
     if source.rail is not None:
         model, visual, collision = _mount_on_rail(model, visual, collision, source.rail)
-    return model, visual, collision
+    return model, visual, collision, locked_names
 
 
 def _rename_duplicate_frames(model: pin.Model) -> None:
@@ -407,11 +406,9 @@ def load_robot(
         rail = RailMount(rail, travel_m)
     source = _resolve_source(robot, rail, package_dirs)
     check_urdf(source.urdf_path, source.package_dirs)
-    model, _, _ = _build(source, geometry=False)
+    model, _, _, locked = _build(source, geometry=False)
     frames = [f.name for f in model.frames]
     tool_name = tool or source.default_tool or _default_tool(model)
     if not model.existFrame(tool_name):
         raise FrameNotFound(tool_name, frames)
-    return Robot(
-        source.label, model, tool_name, source.urdf_path, source.locked, rail, _source=source
-    )
+    return Robot(source.label, model, tool_name, source.urdf_path, locked, rail, _source=source)
