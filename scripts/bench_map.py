@@ -31,6 +31,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from railflex.errormap.runner import DEFAULT_CHUNK_SIZE
+
 TESTS = Path(__file__).resolve().parents[1] / "tests"
 
 
@@ -168,7 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="pool size (default: the CPU count)",
     )
     parser.add_argument("--dask", metavar="ADDRESS", help="also run on this Dask scheduler")
-    parser.add_argument("--chunk-size", type=int, default=20_000)
+    parser.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE)
     parser.add_argument("--evaluator", metavar="MODULE:FACTORY", help="default: from --method")
     parser.add_argument("--baseline", metavar="MODULE:FUNC", help="default: from --method")
     parser.add_argument(

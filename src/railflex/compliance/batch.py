@@ -81,9 +81,9 @@ BATCH_COLUMNS = (
 
 #: Configurations per inner block (bounds the temporaries: about 3 kB per configuration).
 BLOCK = 4096
-#: The same for the numpy kernel (about 3.3 kB per configuration; 8192 measured fastest of
-#: 1024-16384 here).
-NUMPY_BLOCK = 8192
+#: The same for the numpy kernel (about 3.3 kB per configuration, 66 MB a block): with two
+#: threads, 20000 measured fastest of 4096-20000 here (fewer Python steps under the GIL).
+NUMPY_BLOCK = 20_000
 #: Kernels of :func:`evaluate_batch`.
 KERNELS = ("loop", "numpy")
 

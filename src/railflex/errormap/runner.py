@@ -39,7 +39,9 @@ from railflex.errormap.store import ChunkStore, StreamWriter, check_output_path
 from railflex.errormap.summary import ERROR_COLUMN, MapSummary, SummaryAccumulator
 from railflex.exceptions import ConfigurationError, RailflexError
 
-DEFAULT_CHUNK_SIZE = 20_000
+#: Configurations per chunk and Parquet row group (a few MB): larger chunks cost less per row
+#: in the pool; 50000 measured faster than 20000 for the physics on 2 threads.
+DEFAULT_CHUNK_SIZE = 50_000
 DEFAULT_DASK_TIMEOUT_S = 5.0
 
 
