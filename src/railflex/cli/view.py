@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
         scale = auto_scale(robot, result.error.norm_m)
     ghost_qs = None
     if args.animate or args.mode is not None:
-        ghost_qs = _vibration(elastic, result, args.mode, scale, nominal.q)
+        ghost_qs, frame_dt_s = _vibration(elastic, result, args.mode, scale, nominal.q)
         q_deflected = ghost_qs[0]
     else:
         q_deflected = viewer.exaggerate(
@@ -136,7 +136,10 @@ def run(args: argparse.Namespace) -> int:
         if ghost_qs is not None:
             view.animate(ghost_qs, ANIMATION_DT_S, repetitions=1000)
             what = "free vibration" if args.animate else f"mode {args.mode}"
-            print(f"playing the {what} on the ghost, deflection drawn x {scale:g}")
+            print(
+                f"playing the {what} on the ghost, deflection drawn x {scale:g}, "
+                f"slowed down {ANIMATION_DT_S / frame_dt_s:.3g} times"
+            )
         else:
             print(
                 f"{robot.name}: method {result.method}, compliance {elastic.spec.name}: tool "
@@ -261,8 +264,9 @@ def _deflection(
 
 def _vibration(
     elastic: ElasticModel, result: Analysis, mode: int | None, scale: float, q: np.ndarray
-) -> np.ndarray:
-    """Ghost configurations (T, nq_aug) of the free response or of one mode, exaggerated.
+) -> tuple[np.ndarray, float]:
+    """Ghost configurations (T, nq_aug) of the free response or of one mode, exaggerated, and
+    the time between two of them [s].
 
     The free response covers two periods of the lowest mode; faster modes are sampled at the
     frame rate (they alias), which the slowed-down playback shows as flicker.
@@ -290,4 +294,4 @@ def _vibration(
         if amplitude == 0.0:  # not excited by the initial conditions: show a unit-bound swing
             amplitude = float(np.abs(result.dtheta_rad).max() / np.abs(phi).max())
         dtheta = np.outer(np.sin(solution.omega_rad_s[mode - 1] * times), amplitude * phi)
-    return np.array([elastic.embed(q, scale * d) for d in dtheta])
+    return np.array([elastic.embed(q, scale * d) for d in dtheta]), float(times[1] - times[0])
