@@ -294,3 +294,20 @@ def test_auto_spec_for_ur5_on_rail():
     result = analyze(ElasticModel(robot, spec), None, "modal")
     assert np.all(np.isfinite(result.omega_rad_s))
     assert 0 < result.error.norm_m < 0.01
+
+
+def test_free_vibration_table_stays_under_its_bound(physical, tmp_path):
+    from railflex.compliance.free_vibration import free_vibration, plot, write_csv
+
+    result = analyze(physical, np.array([0.2, 0.3, -0.5, 0.4, -0.7, 0.6, 0.5]), "modal")
+    vib = free_vibration(result)
+    np.testing.assert_allclose(vib.dtheta_rad[0], result.dtheta0_rad, rtol=1e-9)
+    q = physical.robot.q_from_positions(result.positions)
+    np.testing.assert_allclose(vib.error_m, vib.dtheta_rad @ physical.elastic_jacobian(q)[:3].T)
+    assert vib.error_norm_m.max() <= vib.bound_m * (1 + 1e-12)
+    np.testing.assert_allclose(vib.bound_m, result.error_bound_m, rtol=1e-12)
+    csv = write_csv(vib, tmp_path / "r.csv").read_text().splitlines()
+    assert (
+        csv[0].split(",")[:2] == ['"t_s"', '"dtheta_e1_rad"'] and len(csv) == len(vib.times_s) + 1
+    )
+    assert plot(vib, tmp_path / "r.png").read_bytes()[:4] == b"\x89PNG"

@@ -240,3 +240,13 @@ def test_analyze_bad_input_exit_2(capsys, argv, message):
     assert code == 2
     assert message in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_analyze_response_files(capsys, tmp_path):
+    csv, png = tmp_path / "r.csv", tmp_path / "r.png"
+    code, out, _ = run_cli(capsys, "analyze", "--response", str(csv), "--response-plot", str(png))
+    assert code == 0 and "free response" in out and csv.is_file() and png.is_file()
+    code, _, err = run_cli(capsys, "analyze", "--method", "static", "--response", str(csv))
+    assert code == 2 and "paper and modal" in err
+    code, _, err = run_cli(capsys, "analyze", "--response", str(tmp_path / "no" / "r.csv"))
+    assert code == 2 and "cannot write" in err

@@ -17,7 +17,8 @@ from railflex.cli.common import (
     parse_positions,
     robot_from_args,
 )
-from railflex.compliance import analyze
+from railflex.compliance import Analysis, analyze
+from railflex.exceptions import RailflexError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -32,6 +33,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="joint positions [rad, m for prismatic], model order; default home",
     )
     add_load_argument(parser)
+    parser.add_argument(
+        "--response",
+        metavar="FILE.csv",
+        help="write the free response dtheta(t) and the first-order tool error e(t) "
+        "(methods paper and modal; two periods of the slowest mode)",
+    )
+    parser.add_argument(
+        "--response-plot", metavar="FILE.png", help="plot dtheta(t) and |e(t)| against its bound"
+    )
     add_json_argument(parser)
     parser.set_defaults(run=run)
 
@@ -41,7 +51,11 @@ def run(args: argparse.Namespace) -> int:
     positions = parse_positions(args.q, robot)
     elastic = elastic_from_args(args, robot)
     load = parse_load(args.load, args.method)
+    wants_response = args.response is not None or args.response_plot is not None
+    if wants_response and args.method == "static":
+        raise RailflexError("--response and --response-plot apply to methods paper and modal")
     result = analyze(elastic, positions, args.method, load_n=load)
+    notes = _write_response(args, result) if wants_response else []
     if args.json:
         emit_json(result.to_dict())
         return 0
@@ -100,4 +114,25 @@ def run(args: argparse.Namespace) -> int:
             f"{data['tool_error_bound_m'] * 1e6:.3f} um"
         )
     print(f"  dominant element: {data['dominant_element']}")
+    for note in notes:
+        print(note)
     return 0
+
+
+def _write_response(args: argparse.Namespace, result: Analysis) -> list[str]:
+    """Write --response / --response-plot; returns what to tell the user."""
+    from railflex.compliance import free_vibration
+
+    vibration = free_vibration.free_vibration(result)
+    peak_um = float(vibration.error_norm_m.max()) * 1e6
+    notes = [
+        f"free response: {len(vibration.times_s)} samples over "
+        f"{vibration.times_s[-1] * 1e3:.3g} ms; max |J_e dtheta(t)| {peak_um:.3f} um, "
+        f"bound {vibration.bound_m * 1e6:.3f} um"
+    ]
+    if args.response is not None:
+        notes.append(f"wrote {free_vibration.write_csv(vibration, args.response)}")
+    if args.response_plot is not None:
+        title = f"{result.elastic.robot.name}: free vibration ({result.elastic.spec.name})"
+        notes.append(f"wrote {free_vibration.plot(vibration, args.response_plot, title)}")
+    return notes
