@@ -117,6 +117,15 @@ BROKEN_URDFS = {
         '<mass value="0.5"/>', '<mass value="-0.5"/>',
         RobotLoadError, ["'lower'", "mass", "-0.5"],
     ),
+    "inertia_not_positive": (
+        '<mass value="0.5"/>\n      <inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3"',
+        '<mass value="0.5"/>\n      <inertia ixx="1e-3" ixy="0" ixz="0" iyy="-1e-3"',
+        RobotLoadError, ["'lower'", "not positive semi-definite", "<inertia>"],
+    ),
+    "joint_without_parent": (
+        '<parent link="upper"/><child link="lower"/>', '<child link="lower"/>',
+        RobotLoadError, ["'elbow'", "no <parent link=...> element"],
+    ),
     "mass_not_a_number": (
         '<mass value="0.5"/>', '<mass value="heavy"/>',
         RobotLoadError, ["'lower'", "mass", "'heavy'", "not a number"],

@@ -11,6 +11,8 @@ import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import numpy as np
+
 from railflex.exceptions import RobotLoadError
 
 SUPPORTED_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
@@ -34,6 +36,33 @@ def _float(text: str, what: str) -> float:
     if not math.isfinite(value):
         raise RobotLoadError(f"{what}: {text!r} is not a finite number")
     return value
+
+
+def _check_inertia_tensor(element: ET.Element | None, where: str) -> None:
+    """The rotational inertia [kg m^2] must be finite and positive semi-definite."""
+    if element is None:
+        return
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    values = dict(
+        zip(
+            keys,
+            _floats(" ".join(element.get(k, "0") for k in keys), 6, f"{where} inertia"),
+            strict=True,
+        )
+    )
+    tensor = np.array(
+        [
+            [values["ixx"], values["ixy"], values["ixz"]],
+            [values["ixy"], values["iyy"], values["iyz"]],
+            [values["ixz"], values["iyz"], values["izz"]],
+        ]
+    )
+    eig = np.linalg.eigvalsh(tensor)
+    if eig[0] < -1e-9 * max(abs(eig[-1]), 1e-12):
+        raise RobotLoadError(
+            f"{where} has an inertia tensor that is not positive semi-definite (eigenvalues "
+            f"{', '.join(f'{e:.3g}' for e in eig)} kg m^2); fix its <inertia>"
+        )
 
 
 def resolve_mesh(filename: str, urdf_dir: Path, package_dirs: list[Path]) -> Path | None:
@@ -103,6 +132,11 @@ def check_urdf(path: Path, package_dirs: list[Path], check_meshes: bool = True) 
         parent_el, child_el = joint.find("parent"), joint.find("child")
         parent = parent_el.get("link") if parent_el is not None else None
         child = child_el.get("link") if child_el is not None else None
+        for role, value in (("parent", parent), ("child", child)):
+            if value is None:
+                raise RobotLoadError(
+                    f"{path}: joint {name!r} has no <{role} link=...> element; add one"
+                )
         if parent not in links:
             raise RobotLoadError(f"{path}: joint {name!r} has unknown parent link {parent!r}")
         if child not in links:
@@ -160,6 +194,7 @@ def check_urdf(path: Path, package_dirs: list[Path], check_meshes: bool = True) 
             mass = _float(mass_el.get("value", "0"), what) if mass_el is not None else 0.0
             if mass < 0:
                 raise RobotLoadError(f"{path}: link {name!r} has an invalid mass {mass} kg")
+            _check_inertia_tensor(inertial.find("inertia"), f"{path}: link {name!r}")
         if check_meshes:
             for mesh in link.iter("mesh"):
                 filename = mesh.get("filename", "")
