@@ -599,3 +599,22 @@ def test_cli_report(tmp_path, capsys):
     data = json.loads(capsys.readouterr().out)
     assert (out / "report.md").is_file()
     assert set(data["verdicts"]) == {c.key for c in CLAIMS}
+
+
+def test_influence_and_sweep_take_a_tool_load(capsys) -> None:
+    """``--load`` reaches the static studies: the error is analyze's under the same load."""
+    import json
+
+    from railflex.cli import main
+
+    assert main(["analyze", "--method", "static", "--load", "0,0,-100", "--json"]) == 0
+    expected = json.loads(capsys.readouterr().out)["tool_error_m"]
+    assert main(["influence", "--method", "static", "--load", "0,0,-100", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)["tool_error_m"]
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-18)
+    assert (
+        main(["sweep", "--method", "static", "--load", "0,0,-100", "--params", "k1", "--json"]) == 0
+    )
+    assert json.loads(capsys.readouterr().out)["method"] == "static"
+    assert main(["sweep", "--load", "0,0,-100"]) == 2
+    assert "static only" in capsys.readouterr().err

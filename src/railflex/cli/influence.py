@@ -14,9 +14,11 @@ import numpy as np
 from railflex.cli.common import (
     add_compliance_arguments,
     add_json_argument,
+    add_load_argument,
     add_robot_arguments,
     elastic_from_args,
     emit_json,
+    parse_load,
     parse_positions,
     robot_from_args,
 )
@@ -60,6 +62,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_robot_arguments(parser)
     add_compliance_arguments(parser)
+    add_load_argument(parser)
     add_q_argument(parser)
     add_sample_arguments(parser, 0, "for the maximum over the workspace; 0: none")
     add_out_argument(parser, None, "influence.csv, influence.png and sensitivity.png")
@@ -71,13 +74,14 @@ def run(args: argparse.Namespace) -> int:
     robot = robot_from_args(args)
     positions = parse_positions(args.q, robot)
     elastic = elastic_from_args(args, robot)
-    at_q = influence(elastic, positions, args.method)
+    load = parse_load(args.load, args.method)
+    at_q = influence(elastic, positions, args.method, load_n=load)
     sens = deviation_sensitivity(elastic, positions)
     over = sens_max = None
     if args.samples:
         sample = sample_from_args(args, robot)
         over = workspace_influence(
-            elastic, sample, args.method, at_q.parameters, progress=show_progress()
+            elastic, sample, args.method, at_q.parameters, load, progress=show_progress()
         )
         sens_max = np.abs(workspace_sensitivity(elastic, sample)).max(axis=0)
     files = _write(args, at_q, sens, over, sens_max) if args.out is not None else []

@@ -14,9 +14,11 @@ import numpy as np
 from railflex.cli.common import (
     add_compliance_arguments,
     add_json_argument,
+    add_load_argument,
     add_robot_arguments,
     elastic_from_args,
     emit_json,
+    parse_load,
     parse_positions,
     parse_range,
     robot_from_args,
@@ -34,6 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_robot_arguments(parser)
     add_compliance_arguments(parser)
+    add_load_argument(parser)
     add_q_argument(parser)
     parser.add_argument(
         "--params",
@@ -60,7 +63,10 @@ def run(args: argparse.Namespace) -> int:
     elastic = elastic_from_args(args, robot)
     params = parse_parameters(args.params, elastic.spec)
     scales = log_scales(*parse_range(args.range, "--range"), args.points)
-    result = sweep(elastic, positions, args.method, params, scales, progress=show_progress())
+    load = parse_load(args.load, args.method)
+    result = sweep(
+        elastic, positions, args.method, params, scales, load_n=load, progress=show_progress()
+    )
     files = []
     if args.out is not None:
         from railflex.studies.plots import plot_sweep
