@@ -56,6 +56,7 @@ class RigidStandInEvaluator:
             "error_y_m": error[:, 1],
             "error_z_m": error[:, 2],
             "error_norm_m": np.linalg.norm(error, axis=1),
+            "error_bound_m": 2 * np.linalg.norm(error, axis=1),
             "rotation_error_rad": FAKE_COMPLIANCE_PER_M * np.abs(positions).sum(axis=1),
             "omega_min_rad_s": 20.0 + np.abs(positions).sum(axis=1),
             "dominant_element": names[np.argmax(np.abs(positions), axis=1)],

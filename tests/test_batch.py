@@ -306,3 +306,19 @@ def test_bench_script_runs(capsys):
     rows = json.loads(capsys.readouterr().out)["rows"]
     assert [r["method"] for r in rows] == ["paper", "modal", "modal"]
     assert all(r["batch_1_process"] > 0 and r["plain_loop_1_process"] > 0 for r in rows)
+
+
+@pytest.mark.parametrize("kernel", ["numpy", "loop"])
+@pytest.mark.parametrize("case", ["physical", "paper", "ur5_auto"])
+def test_error_bound_column_is_analyze_bound(models, case, kernel):
+    """``error_bound_m`` is ``Analysis.error_bound_m`` (modal), NaN for paper and static."""
+    elastic = models[case]
+    positions = random_positions(elastic, n=40, seed=5)
+    out = evaluate_batch(elastic, positions, "modal", kernel=kernel)
+    for i, x in enumerate(positions):
+        ref = analyze(elastic, x, "modal")
+        np.testing.assert_allclose(out["error_bound_m"][i], ref.error_bound_m, rtol=1e-11)
+        assert out["error_bound_m"][i] >= 0
+    for method in ("paper", "static"):
+        other = evaluate_batch(elastic, positions[:3], method, kernel=kernel)
+        assert np.all(np.isnan(other["error_bound_m"]))

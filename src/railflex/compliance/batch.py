@@ -51,6 +51,7 @@ import pinocchio as pin
 from railflex.compliance.analysis import METHODS, dominant_index
 from railflex.compliance.modal import (
     ModalSolution,
+    modal_coordinates,
     paper_frequencies,
     paper_max_deviation,
     response_bound,
@@ -74,6 +75,7 @@ BATCH_COLUMNS = (
     "error_y_m",
     "error_z_m",
     "error_norm_m",
+    "error_bound_m",
     "rotation_error_rad",
     "omega_min_rad_s",
     "dominant_element",
@@ -392,11 +394,14 @@ def _deviations(
     method: str,
     mass: np.ndarray | None,
     rigid_q: Callable[[int], np.ndarray],
-) -> tuple[np.ndarray | None, np.ndarray]:
+) -> tuple[np.ndarray | None, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
     """(dtheta (N, n_e) or (n_e,) when the same for every q, None for ``static``; the lowest
-    frequency (N,)) from M(q) (N, n_e, n_e), or None when J_e is given."""
+    frequency (N,); for ``modal`` the modes (N, n_e, n_e) or (n_e, n_e) and the modal
+    amplitudes sqrt(a_n^2 + b_n^2) (N, n_e) or (n_e,), else None) from M(q) (N, n_e, n_e),
+    or None when J_e is given."""
     given = k.given_inertia
     dtheta = None
+    modal = None
     if given is not None:  # M = diag(J_e): the same for every q, solved once as analyze does
         constant_mass = np.diag(given)
         if method == "paper":
@@ -408,13 +413,15 @@ def _deviations(
             if method == "modal":
                 sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
                 dtheta = sign * response_bound(solution, constant_mass, k.dtheta0, k.rate0)
-        return dtheta, np.full(n, omega.min())
+                a, b = modal_coordinates(solution, constant_mass, k.dtheta0, k.rate0)
+                modal = (solution.modes, np.hypot(a, b))
+        return dtheta, np.full(n, omega.min()), modal
     assert mass is not None
     if method == "paper":
         _check_mass(elastic, k, mass, rigid_q)
         inertia = np.einsum("nii->ni", mass)
         omega = paper_frequencies(k.kappa, inertia)
-        return paper_max_deviation(omega, k.dtheta0, k.rate0), omega.min(axis=1)
+        return paper_max_deviation(omega, k.dtheta0, k.rate0), omega.min(axis=1), None
     s = 1.0 / np.sqrt(k.kappa)
     scaled = mass * s[:, None] * s[None, :]
     mu, psi = np.linalg.eigh(scaled)
@@ -423,7 +430,24 @@ def _deviations(
     if method == "modal":
         sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
         dtheta = sign * response_bound(solution, mass, k.dtheta0, k.rate0)
-    return dtheta, solution.omega_rad_s.min(axis=1)
+        a, b = modal_coordinates(solution, mass, k.dtheta0, k.rate0)
+        modal = (solution.modes, np.hypot(a, b))
+    return dtheta, solution.omega_rad_s.min(axis=1), modal
+
+
+def _error_bound(jac_pos: np.ndarray, modal: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
+    """Rigorous first-order bound of |e(t)| [m] per configuration, shape (N,):
+    sum_n |J_pos phi_n| sqrt(a_n^2 + b_n^2) (as ``Analysis.error_bound_m``); NaN unless modal.
+
+    Args:
+        jac_pos: Linear rows of the elastic Jacobian, shape (N, 3, n_e) [m/rad].
+        modal: Modes and modal amplitudes from :func:`_deviations`.
+    """
+    if modal is None:
+        return np.full(len(jac_pos), np.nan)
+    modes, amplitude = modal
+    images = np.linalg.norm(jac_pos @ modes, axis=1)  # (N, n): |J_pos phi_n|
+    return np.sum(images * amplitude, axis=-1)
 
 
 def _evaluate_block(
@@ -438,7 +462,9 @@ def _evaluate_block(
     q_aug = k.configurations(x)
     given = k.given_inertia
     mass, pose0, jac = _kinematics_loop(k, q_aug, None if given is not None else convention)
-    dtheta, omega_min = _deviations(elastic, k, n, method, mass, lambda i: q_aug[i, k.q_index])
+    dtheta, omega_min, modal = _deviations(
+        elastic, k, n, method, mass, lambda i: q_aug[i, k.q_index]
+    )
     if method == "static":
         force = _gravity(k, q_aug) + np.einsum("nie,i->ne", jac[:, :3], load)
         dtheta = force / k.kappa
@@ -459,6 +485,7 @@ def _evaluate_block(
         "error_y_m": error[:, 1].copy(),
         "error_z_m": error[:, 2].copy(),
         "error_norm_m": np.linalg.norm(error, axis=1),
+        "error_bound_m": _error_bound(jac[:, :3], modal),
         "rotation_error_rad": log3_norm(relative),
         "omega_min_rad_s": np.asarray(omega_min, dtype=float),
         "dominant_element": dominant_index(contribution).astype(np.int32),
@@ -478,7 +505,7 @@ def _evaluate_block_numpy(
     n = len(x)
     state = vector.nominal(x, mass=k.given_inertia is None, gravity=method == "static")
     robot = elastic.robot
-    dtheta, omega_min = _deviations(
+    dtheta, omega_min, modal = _deviations(
         elastic, k, n, method, state.get("mass"), lambda i: robot.q_from_positions(x[i])
     )
     jac = state["jac"]  # (n_e, 3, N)
@@ -497,6 +524,7 @@ def _evaluate_block_numpy(
         "error_y_m": error[1].copy(),
         "error_z_m": error[2].copy(),
         "error_norm_m": np.sqrt(error[0] ** 2 + error[1] ** 2 + error[2] ** 2),
+        "error_bound_m": _error_bound(np.moveaxis(jac, 2, 0).swapaxes(1, 2), modal),
         "rotation_error_rad": angle,
         "omega_min_rad_s": np.asarray(omega_min, dtype=float),
         "dominant_element": dominant_index(contribution).astype(np.int32),

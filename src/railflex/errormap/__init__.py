@@ -27,6 +27,8 @@ Columns of a map file, in order:
   ``error_y_m``           float64  ... world y [m]
   ``error_z_m``           float64  ... world z [m]
   ``error_norm_m``        float64  norm of (error_x_m, error_y_m, error_z_m) [m]
+  ``error_bound_m``       float64  rigorous first-order bound of |e(t)| over the free
+                                   response [m] (method modal; NaN otherwise)
   ``rotation_error_rad``  float64  angle of the elastic rotation of the tool frame [rad]
   ``omega_min_rad_s``     float64  lowest natural angular frequency [rad/s]
   ``dominant_element``    string   the compliant element that contributes most

@@ -33,6 +33,7 @@ PHYSICS_COLUMNS: list[tuple[str, pa.DataType]] = [
     ("error_y_m", pa.float64()),
     ("error_z_m", pa.float64()),
     ("error_norm_m", pa.float64()),
+    ("error_bound_m", pa.float64()),
     ("rotation_error_rad", pa.float64()),
     ("omega_min_rad_s", pa.float64()),
     ("dominant_element", pa.string()),
