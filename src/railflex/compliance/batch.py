@@ -51,10 +51,10 @@ import pinocchio as pin
 from railflex.compliance.analysis import METHODS, dominant_index
 from railflex.compliance.modal import (
     ModalSolution,
+    bound_from_amplitudes,
     modal_coordinates,
     paper_frequencies,
     paper_max_deviation,
-    response_bound,
     solve_modes,
 )
 from railflex.compliance.spec import ComplianceSpec
@@ -412,9 +412,9 @@ def _deviations(
             omega = solution.omega_rad_s
             if method == "modal":
                 sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
-                dtheta = sign * response_bound(solution, constant_mass, k.dtheta0, k.rate0)
                 a, b = modal_coordinates(solution, constant_mass, k.dtheta0, k.rate0)
                 modal = (solution.modes, np.hypot(a, b))
+                dtheta = sign * bound_from_amplitudes(*modal)
         return dtheta, np.full(n, omega.min()), modal
     assert mass is not None
     if method == "paper":
@@ -429,9 +429,9 @@ def _deviations(
     solution = _modes_from_scaled(s, mu, psi)
     if method == "modal":
         sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
-        dtheta = sign * response_bound(solution, mass, k.dtheta0, k.rate0)
         a, b = modal_coordinates(solution, mass, k.dtheta0, k.rate0)
         modal = (solution.modes, np.hypot(a, b))
+        dtheta = sign * bound_from_amplitudes(*modal)
     return dtheta, solution.omega_rad_s.min(axis=1), modal
 
 
@@ -446,8 +446,9 @@ def _error_bound(jac_pos: np.ndarray, modal: tuple[np.ndarray, np.ndarray] | Non
     if modal is None:
         return np.full(len(jac_pos), np.nan)
     modes, amplitude = modal
-    images = np.linalg.norm(jac_pos @ modes, axis=1)  # (N, n): |J_pos phi_n|
-    return np.sum(images * amplitude, axis=-1)
+    spec = "nie,nek->nik" if modes.ndim == 3 else "nie,ek->nik"
+    images = np.einsum(spec, jac_pos, modes)  # J_pos phi_n, (N, 3, n); einsum beats matmul here
+    return np.sum(np.sqrt(np.einsum("nik,nik->nk", images, images)) * amplitude, axis=-1)
 
 
 def _evaluate_block(

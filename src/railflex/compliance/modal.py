@@ -82,8 +82,13 @@ def response_bound(
     The corrected eq. 16; for a diagonal M it is sqrt(dtheta_e0^2 + (dthetadot_e0/omega_e)^2).
     """
     a, b = modal_coordinates(solution, mass, dtheta0, rate0)
-    amplitude = np.hypot(a, b)
-    return (np.abs(solution.modes) @ amplitude[..., None])[..., 0]
+    return bound_from_amplitudes(solution.modes, np.hypot(a, b))
+
+
+def bound_from_amplitudes(modes: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
+    """sum_n |phi_en| A_n for modes (..., n, n) and modal amplitudes A = sqrt(a^2 + b^2)
+    (..., n) [rad], shape (..., n)."""
+    return (np.abs(modes) @ amplitude[..., None])[..., 0]
 
 
 def paper_frequencies(kappa: np.ndarray, inertia: np.ndarray) -> np.ndarray:
