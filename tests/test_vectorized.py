@@ -114,6 +114,22 @@ def chain_reach(elastic: ElasticModel, q: np.ndarray) -> float:
 ALL = ["physical", "paper", "physical_given_j", "ur5_auto"]
 
 
+def assert_nominal_is_pinocchio(elastic: ElasticModel, state: dict, i: int, q: np.ndarray) -> None:
+    """Configuration i of a nominal pass against Pinocchio: tool pose, elastic Jacobian, M(q),
+    gravity force, each to 1e-14 of its largest entry."""
+    pose = elastic.tool_pose(q)
+    np.testing.assert_allclose(state["tool_p"][:, i], pose.translation, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(state["tool_r"][:, :, i], pose.rotation, rtol=0, atol=1e-14)
+    jac = elastic.elastic_jacobian(q)[:3]
+    np.testing.assert_allclose(state["jac"][:, :, i].T, jac, rtol=0, atol=1e-14 * np.abs(jac).max())
+    mass = elastic.mass_matrix(q, check=False)
+    np.testing.assert_allclose(state["mass"][i], mass, rtol=0, atol=1e-14 * np.abs(mass).max())
+    gravity = elastic.gravity_force(q)
+    np.testing.assert_allclose(
+        state["gravity"][i], gravity, rtol=0, atol=1e-14 * np.abs(gravity).max()
+    )
+
+
 @pytest.mark.parametrize("case", ALL)
 def test_kinematics_mass_gravity_match_pinocchio(models, case):
     elastic = models[case]
@@ -122,19 +138,7 @@ def test_kinematics_mass_gravity_match_pinocchio(models, case):
     robot = elastic.robot
     for i, x in enumerate(positions):
         q = robot.q_from_positions(x)
-        pose = elastic.tool_pose(q)
-        np.testing.assert_allclose(state["tool_p"][:, i], pose.translation, rtol=0, atol=1e-14)
-        np.testing.assert_allclose(state["tool_r"][:, :, i], pose.rotation, rtol=0, atol=1e-14)
-        jac = elastic.elastic_jacobian(q)[:3]
-        np.testing.assert_allclose(
-            state["jac"][:, :, i].T, jac, rtol=0, atol=1e-14 * np.abs(jac).max()
-        )
-        mass = elastic.mass_matrix(q, check=False)
-        np.testing.assert_allclose(state["mass"][i], mass, rtol=0, atol=1e-14 * np.abs(mass).max())
-        gravity = elastic.gravity_force(q)
-        np.testing.assert_allclose(
-            state["gravity"][i], gravity, rtol=0, atol=1e-14 * np.abs(gravity).max()
-        )
+        assert_nominal_is_pinocchio(elastic, state, i, q)
 
 
 @pytest.mark.parametrize("case", ["physical", "paper", "ur5_auto"])
@@ -230,19 +234,7 @@ def test_unaligned_and_continuous_joints():
     error, _ = kernel.deflect(state, dtheta)
     for i, x in enumerate(positions):
         q = robot.q_from_positions(x)
-        pose = elastic.tool_pose(q)
-        np.testing.assert_allclose(state["tool_p"][:, i], pose.translation, rtol=0, atol=1e-14)
-        np.testing.assert_allclose(state["tool_r"][:, :, i], pose.rotation, rtol=0, atol=1e-14)
-        jac = elastic.elastic_jacobian(q)[:3]
-        np.testing.assert_allclose(
-            state["jac"][:, :, i].T, jac, rtol=0, atol=1e-14 * np.abs(jac).max()
-        )
-        mass = elastic.mass_matrix(q, check=False)
-        np.testing.assert_allclose(state["mass"][i], mass, rtol=0, atol=1e-14 * np.abs(mass).max())
-        gravity = elastic.gravity_force(q)
-        np.testing.assert_allclose(
-            state["gravity"][i], gravity, rtol=0, atol=1e-14 * np.abs(gravity).max()
-        )
+        assert_nominal_is_pinocchio(elastic, state, i, q)
         _, p0 = tool_pose_ld(elastic, elastic.embed(q))
         _, p1 = tool_pose_ld(elastic, elastic.embed(q, dtheta[i]))
         ref = (p1 - p0).astype(float)
