@@ -10,6 +10,7 @@ from railflex.cli.common import (
     add_compliance_arguments,
     add_json_argument,
     add_load_argument,
+    add_q_argument,
     add_robot_arguments,
     elastic_from_args,
     emit_json,
@@ -27,11 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_robot_arguments(parser)
     add_compliance_arguments(parser)
-    parser.add_argument(
-        "--q",
-        metavar="Q1,...,Qn",
-        help="joint positions [rad, m for prismatic], model order; default home",
-    )
+    add_q_argument(parser)
     add_load_argument(parser)
     parser.add_argument(
         "--response",

@@ -83,6 +83,15 @@ def parse_floats(text: str, what: str) -> np.ndarray:
     return np.array(values)
 
 
+def add_q_argument(parser: argparse.ArgumentParser, what: str = "") -> None:
+    """--q Q1,...,Qn: joint positions, read by :func:`parse_positions`."""
+    parser.add_argument(
+        "--q",
+        metavar="Q1,...,Qn",
+        help="joint positions [rad, m for prismatic], model order; default home" + what,
+    )
+
+
 def parse_positions(text: str | None, robot: Robot) -> np.ndarray:
     """``--q`` into joint positions (nv,) [rad or m]; None gives the home configuration."""
     if text is None:

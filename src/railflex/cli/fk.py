@@ -8,6 +8,7 @@ import numpy as np
 
 from railflex.cli.common import (
     add_json_argument,
+    add_q_argument,
     add_robot_arguments,
     emit_json,
     parse_positions,
@@ -19,11 +20,7 @@ from railflex.kinematics import tool_pose
 def add_parser(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("fk", help="tool pose at a joint configuration")
     add_robot_arguments(parser)
-    parser.add_argument(
-        "--q",
-        metavar="Q1,...,Qn",
-        help="joint positions [rad, m for prismatic], model order; default home",
-    )
+    add_q_argument(parser)
     add_json_argument(parser)
     parser.set_defaults(run=run)
 

@@ -15,6 +15,7 @@ from typing import Any
 from railflex.cli.common import (
     add_compliance_arguments,
     add_json_argument,
+    add_q_argument,
     add_robot_arguments,
     elastic_from_args,
     emit_json,
@@ -24,7 +25,6 @@ from railflex.cli.common import (
 )
 from railflex.cli.study_options import (
     add_out_argument,
-    add_q_argument,
     add_sample_arguments,
     out_dir,
     sample_from_args,

@@ -11,18 +11,14 @@ import argparse
 from railflex.cli.common import (
     add_compliance_arguments,
     add_json_argument,
+    add_q_argument,
     add_robot_arguments,
     elastic_from_args,
     emit_json,
     parse_positions,
     robot_from_args,
 )
-from railflex.cli.study_options import (
-    add_out_argument,
-    add_q_argument,
-    add_sample_arguments,
-    show_progress,
-)
+from railflex.cli.study_options import add_out_argument, add_sample_arguments, show_progress
 from railflex.studies.report import STANDARD_SETUPS, Setup, write_report
 
 

@@ -13,14 +13,6 @@ from railflex.robot import Robot
 from railflex.studies.workspace import workspace_sample
 
 
-def add_q_argument(parser: argparse.ArgumentParser, what: str = "") -> None:
-    parser.add_argument(
-        "--q",
-        metavar="Q1,...,Qn",
-        help="joint positions [rad, m for prismatic], model order; default home" + what,
-    )
-
-
 def add_sample_arguments(parser: argparse.ArgumentParser, default: int, what: str) -> None:
     """--samples N, --seed S: a seeded Sobol sample over the joint limits."""
     parser.add_argument(

@@ -15,6 +15,7 @@ from railflex.cli.common import (
     add_compliance_arguments,
     add_json_argument,
     add_load_argument,
+    add_q_argument,
     add_robot_arguments,
     elastic_from_args,
     emit_json,
@@ -23,7 +24,7 @@ from railflex.cli.common import (
     parse_range,
     robot_from_args,
 )
-from railflex.cli.study_options import add_out_argument, add_q_argument, out_dir, show_progress
+from railflex.cli.study_options import add_out_argument, out_dir, show_progress
 from railflex.studies.parameters import log_scales, parse_parameters
 from railflex.studies.sweep import sweep, write_sweep_csv
 

@@ -20,6 +20,7 @@ import numpy as np
 from railflex.cli.common import (
     add_compliance_arguments,
     add_load_argument,
+    add_q_argument,
     add_robot_arguments,
     elastic_from_args,
     parse_load,
@@ -61,11 +62,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     motion.add_argument(
         "--mode", type=int, metavar="N", help="play mode shape N (1 = lowest) oscillating"
     )
-    parser.add_argument(
-        "--q",
-        metavar="Q1,...,Qn",
-        help="joint positions [rad, m for prismatic], model order; default home",
-    )
+    add_q_argument(parser)
     parser.add_argument(
         "--scale",
         metavar="S",
