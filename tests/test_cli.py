@@ -202,3 +202,16 @@ def test_fk_json_tool_option(capsys: pytest.CaptureFixture[str]) -> None:
     np.testing.assert_allclose(
         result["position_m"], [0.5 - 0.236 + 0.166, 0.0, 0.208], rtol=0, atol=1e-15
     )
+
+
+def test_every_subcommand_has_help(capsys: pytest.CaptureFixture[str]) -> None:
+    """``railflex COMMAND --help`` prints its options and exits 0 for every command."""
+    from railflex.cli import build_parser
+
+    parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices  # type: ignore[union-attr]
+    for command in commands:
+        with pytest.raises(SystemExit) as info:
+            main([command, "--help"])
+        assert info.value.code == 0, command
+        assert "usage: railflex" in capsys.readouterr().out, command

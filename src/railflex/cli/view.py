@@ -68,7 +68,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="S",
         default="auto",
         help="multiply the deflection by S > 0 to see it (default auto: the tool's deflection "
-        f"drawn at {AUTO_SCALE_FRACTION:.0%} of the robot's size, rounded to 1, 2 or 5 x 10^n)",
+        f"drawn at {AUTO_SCALE_FRACTION * 100:.0f}%% of the robot's size, rounded to 1, 2 or "
+        "5 x 10^n)",
     )
     parser.add_argument(
         "--html",
