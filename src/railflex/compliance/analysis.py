@@ -16,10 +16,12 @@ import pinocchio as pin
 from railflex.compliance.elastic_model import ElasticModel
 from railflex.compliance.modal import (
     ModalSolution,
+    modal_coordinates,
     paper_frequencies,
     paper_max_deviation,
     response_bound,
     solve_modes,
+    tool_bound_from_amplitudes,
 )
 from railflex.exceptions import RailflexError
 
@@ -246,11 +248,9 @@ def tool_error_bound(
 ) -> float:
     """First-order bound of the tool position error over the free response [m]:
     |e(t)| <= sum_n |J_pos phi_n| sqrt(a_n^2 + b_n^2)."""
-    from railflex.compliance.modal import modal_coordinates
-
     a, b = modal_coordinates(solution, mass, dtheta0, rate0)
     jac = elastic.elastic_jacobian(q)[:3]
-    return float(np.sum(np.linalg.norm(jac @ solution.modes, axis=0) * np.hypot(a, b)))
+    return float(tool_bound_from_amplitudes(jac, solution.modes, np.hypot(a, b)))
 
 
 def static_deflection(

@@ -56,6 +56,7 @@ from railflex.compliance.modal import (
     paper_frequencies,
     paper_max_deviation,
     solve_modes,
+    tool_bound_from_amplitudes,
 )
 from railflex.compliance.spec import ComplianceSpec
 from railflex.compliance.vectorized import ChainKernel, UnsupportedModel
@@ -445,10 +446,7 @@ def _error_bound(jac_pos: np.ndarray, modal: tuple[np.ndarray, np.ndarray] | Non
     """
     if modal is None:
         return np.full(len(jac_pos), np.nan)
-    modes, amplitude = modal
-    spec = "nie,nek->nik" if modes.ndim == 3 else "nie,ek->nik"
-    images = np.einsum(spec, jac_pos, modes)  # J_pos phi_n, (N, 3, n); einsum beats matmul here
-    return np.sum(np.sqrt(np.einsum("nik,nik->nk", images, images)) * amplitude, axis=-1)
+    return tool_bound_from_amplitudes(jac_pos, *modal)
 
 
 def _evaluate_block(

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from railflex.compliance.analysis import Analysis
+from railflex.compliance.analysis import Analysis, tool_error_bound
 from railflex.compliance.modal import free_response, solve_modes
 from railflex.exceptions import OutputError
 
@@ -62,8 +62,6 @@ def free_vibration(result: Analysis) -> FreeVibration:
     dtheta = free_response(solution, mass, result.dtheta0_rad, result.rate0_rad_s, times)
     q = elastic.robot.q_from_positions(result.positions)
     jac = elastic.elastic_jacobian(q)[:3]
-    from railflex.compliance.analysis import tool_error_bound
-
     bound = tool_error_bound(elastic, q, solution, mass, result.dtheta0_rad, result.rate0_rad_s)
     return FreeVibration(times, dtheta, dtheta @ jac.T, bound, spec.names)
 

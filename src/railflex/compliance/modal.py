@@ -91,6 +91,21 @@ def bound_from_amplitudes(modes: np.ndarray, amplitude: np.ndarray) -> np.ndarra
     return (np.abs(modes) @ amplitude[..., None])[..., 0]
 
 
+def tool_bound_from_amplitudes(
+    jac_pos: np.ndarray, modes: np.ndarray, amplitude: np.ndarray
+) -> np.ndarray:
+    """Rigorous first-order bound of the tool error over the free response [m]:
+    |e(t)| <= sum_n |J_pos phi_n| A_n, shape (...).
+
+    Args:
+        jac_pos: Linear rows of the elastic Jacobian, shape (..., 3, n) [m/rad].
+        modes: Mass-normalised modes, shape (..., n, n) or (n, n).
+        amplitude: Modal amplitudes A = sqrt(a^2 + b^2), shape (..., n) or (n,) [rad].
+    """
+    images = np.einsum("...ie,...ek->...ik", jac_pos, modes)  # J_pos phi_n; einsum beats matmul
+    return np.sum(np.sqrt(np.einsum("...ik,...ik->...k", images, images)) * amplitude, axis=-1)
+
+
 def paper_frequencies(kappa: np.ndarray, inertia: np.ndarray) -> np.ndarray:
     """The paper's eq. 12: omega_e = sqrt(k_e L_e^2 / J_e), shape (..., n) [rad/s]."""
     return np.sqrt(kappa / inertia)
