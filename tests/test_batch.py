@@ -187,6 +187,53 @@ def test_solve_modes_batch_matches_solve_modes():
         np.testing.assert_allclose(got.modes[i] * signs, ref.modes, rtol=1e-9, atol=1e-12)
 
 
+def _deviations_both_forms(elastic: ElasticModel, mass: np.ndarray):
+    import railflex.compliance.batch as batch
+
+    k = batch._kernel(elastic)
+    out = []
+    for scaled_form in (False, True):
+        dtheta, omega_min, modal = batch._deviations(
+            elastic, k, len(mass), "modal", mass, lambda i: None, scaled_form=scaled_form
+        )
+        out.append((dtheta, omega_min, modal))
+    return k, out
+
+
+def test_scaled_form_is_the_closed_form_for_a_diagonal_mass(models):
+    """M = diag(J): mode e is element e alone, so |dtheta_e| <= sqrt(dtheta0^2 +
+    (rate0 / omega_e)^2) with omega_e = sqrt(kappa_e / J_e), and the tool bound is
+    sum_e |J_pos[:, e]| times that."""
+    elastic = models["physical"]
+    rng = np.random.default_rng(4)
+    inertia = rng.uniform(1e-4, 0.5, (30, elastic.n_elements))
+    mass = np.einsum("ne,ef->nef", inertia, np.eye(elastic.n_elements))
+    k, forms = _deviations_both_forms(elastic, mass)
+    omega = np.sqrt(k.kappa / inertia)
+    amplitude = np.sqrt(k.dtheta0**2 + (k.rate0 / omega) ** 2)
+    jac_pos = rng.standard_normal((30, 3, elastic.n_elements))
+    for dtheta, omega_min, modal in forms:
+        np.testing.assert_allclose(np.abs(dtheta), amplitude, rtol=1e-13)
+        np.testing.assert_allclose(omega_min, omega.min(axis=1), rtol=1e-13)
+        tool = np.sum(np.linalg.norm(jac_pos, axis=1) * amplitude, axis=1)
+        np.testing.assert_allclose(modal.tool_error(jac_pos), tool, rtol=1e-13)
+
+
+def test_scaled_form_equals_the_modes_form(models):
+    """The numpy kernel's modal quantities from psi (modes never formed) are analyze's
+    from phi = S psi omega and Phi^T M, on dense random M with well separated modes."""
+    elastic = models["physical"]
+    n_e = elastic.n_elements
+    rng = np.random.default_rng(5)
+    a = rng.standard_normal((40, n_e, n_e)) * 0.3
+    mass = a @ np.swapaxes(a, 1, 2) + np.diag(rng.uniform(0.01, 0.5, n_e))
+    jac_pos = rng.standard_normal((40, 3, n_e))
+    _, ((d_ref, w_ref, m_ref), (d_got, w_got, m_got)) = _deviations_both_forms(elastic, mass)
+    np.testing.assert_allclose(d_got, d_ref, rtol=1e-11, atol=1e-11 * np.abs(d_ref).max())
+    np.testing.assert_allclose(w_got, w_ref, rtol=1e-13)
+    np.testing.assert_allclose(m_got.tool_error(jac_pos), m_ref.tool_error(jac_pos), rtol=1e-11)
+
+
 def test_log3_norm_matches_pinocchio():
     rng = np.random.default_rng(2)
     angles = np.concatenate([rng.uniform(0, np.pi, 40), [0.0, 1e-9, 1e-4, np.pi - 1e-7, np.pi]])

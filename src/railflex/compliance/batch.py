@@ -26,9 +26,11 @@ the throughputs.
 ``kernel="numpy"`` replaces the Pinocchio calls by :mod:`railflex.compliance.vectorized`:
 the kinematics, M(q), the gravity force and the tool error of a whole block as long numpy
 vector operations (about 0.4 us per configuration for the kinematics, 1.1 us with M(q)), so
-that the modal method is then mostly the batched eigh. It agrees with analyze to rounding,
-not bit for bit (M to ~2e-15 of its largest entry; its tool error is closer to the exact
-difference than analyze's own, see the module), which is why ``loop`` stays the default.
+that the modal method is then mostly the batched eigh. Its modal bounds come from the
+eigenvectors psi of S M S without forming the modes (:func:`_deviations_scaled`). It is
+the default and agrees with analyze to rounding, not bit for bit (M to ~2e-15 of its
+largest entry; its tool error is closer to the exact difference than analyze's own, see
+the module); ``loop`` is analyze's arithmetic bit for bit.
 
 :class:`PhysicsEvaluator` wraps it as the picklable chunk evaluator of
 :mod:`railflex.errormap`; :func:`benchmark` times it against a plain per-configuration loop.
@@ -114,7 +116,10 @@ class _Kernel:
         frame = model.frames[self.tool_frame_id]
         self.tool_joint_id = int(frame.parentJoint)
         self.kappa = spec.torsional_stiffness
+        self.s = 1.0 / np.sqrt(self.kappa)  # S = K^-1/2 of the scaled eigenproblem
+        self.s_outer = self.s[:, None] * self.s[None, :]
         self.dtheta0, self.rate0 = spec.initial.vectors(spec.lengths_m)
+        self.initial_over_s = np.stack([self.dtheta0, self.rate0], axis=1) / self.s[:, None]
         self.given_inertia = spec.given_inertia_kg_m2
         self.gravity_model: pin.Model | None = None
         try:
@@ -395,11 +400,15 @@ def _deviations(
     method: str,
     mass: np.ndarray | None,
     rigid_q: Callable[[int], np.ndarray],
-) -> tuple[np.ndarray | None, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+    scaled_form: bool = False,
+) -> tuple[np.ndarray | None, np.ndarray, _ModalBound | None]:
     """(dtheta (N, n_e) or (n_e,) when the same for every q, None for ``static``; the lowest
-    frequency (N,); for ``modal`` the modes (N, n_e, n_e) or (n_e, n_e) and the modal
-    amplitudes sqrt(a_n^2 + b_n^2) (N, n_e) or (n_e,), else None) from M(q) (N, n_e, n_e),
-    or None when J_e is given."""
+    frequency (N,); for ``modal`` the :class:`_ModalBound`, else None) from M(q)
+    (N, n_e, n_e), or None when J_e is given.
+
+    ``scaled_form`` takes the modal quantities from the eigenvectors psi of S M S without
+    forming the modes (:func:`_deviations_scaled`); otherwise they are analyze's operations.
+    """
     given = k.given_inertia
     dtheta = None
     modal = None
@@ -414,8 +423,8 @@ def _deviations(
             if method == "modal":
                 sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
                 a, b = modal_coordinates(solution, constant_mass, k.dtheta0, k.rate0)
-                modal = (solution.modes, np.hypot(a, b))
-                dtheta = sign * bound_from_amplitudes(*modal)
+                modal = _ModalBound(solution.modes, np.hypot(a, b))
+                dtheta = sign * modal.deviation()
         return dtheta, np.full(n, omega.min()), modal
     assert mass is not None
     if method == "paper":
@@ -423,30 +432,81 @@ def _deviations(
         inertia = np.einsum("nii->ni", mass)
         omega = paper_frequencies(k.kappa, inertia)
         return paper_max_deviation(omega, k.dtheta0, k.rate0), omega.min(axis=1), None
-    s = 1.0 / np.sqrt(k.kappa)
-    scaled = mass * s[:, None] * s[None, :]
-    mu, psi = np.linalg.eigh(scaled)
+    s = k.s
+    if scaled_form:
+        mu, psi = np.linalg.eigh(mass * k.s_outer)
+        _check_mass(elastic, k, mass, rigid_q, mu)
+        return _deviations_scaled(k, mu, psi, method)
+    mu, psi = np.linalg.eigh(mass * s[:, None] * s[None, :])  # solve_modes's operations
     _check_mass(elastic, k, mass, rigid_q, mu)
     solution = _modes_from_scaled(s, mu, psi)
     if method == "modal":
         sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
         a, b = modal_coordinates(solution, mass, k.dtheta0, k.rate0)
-        modal = (solution.modes, np.hypot(a, b))
-        dtheta = sign * bound_from_amplitudes(*modal)
+        modal = _ModalBound(solution.modes, np.hypot(a, b))
+        dtheta = sign * modal.deviation()
     return dtheta, solution.omega_rad_s.min(axis=1), modal
 
 
-def _error_bound(jac_pos: np.ndarray, modal: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
+def _deviations_scaled(
+    k: _Kernel, mu: np.ndarray, psi: np.ndarray, method: str
+) -> tuple[np.ndarray | None, np.ndarray, _ModalBound | None]:
+    """:func:`_deviations` from S M S = Psi diag(mu) Psi^T (S = K^-1/2), modes not formed.
+
+    With phi_n = S psi_n omega_n and mu_n = 1 / omega_n^2, S M = Psi diag(mu) Psi^T S^-1 gives
+    a_n = phi_n^T M dtheta0 = psi_n . (dtheta0 / s) / omega_n and b_n = psi_n . (rate0 / s)
+    / omega_n^2, so omega_n A_n = hypot(psi_n . (dtheta0 / s), sqrt(mu_n) psi_n . (rate0 /
+    s)), and every bound is a sum over psi_n with these weights: two (N, n) products instead
+    of forming the modes (N, n, n) and Phi^T M (two (N, n, n) products). It also does not
+    amplify psi's rounding by |M| / mu_n as Phi^T M does: against 35-digit references it
+    is ~5x closer on typical configurations, as close where two modes nearly cross.
+    """
+    omega_min = 1.0 / np.sqrt(mu[:, -1])
+    if method != "modal":
+        return None, omega_min, None
+    uv = psi.swapaxes(1, 2) @ k.initial_over_s  # (N, n, 2): psi_n . (dtheta0, rate0) / s
+    modal = _ModalBound(psi, np.hypot(uv[..., 0], uv[..., 1] * np.sqrt(mu)), k.s)
+    sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
+    return sign * modal.deviation(), omega_min, modal
+
+
+@dataclass(frozen=True)
+class _ModalBound:
+    """The modal response bounds: dtheta_e <= scale_e sum_n |modes_en| amplitude_n and
+    |e(t)| <= sum_n |J_pos diag(scale) modes_n| amplitude_n.
+
+    Either the modes phi (N, n, n) or (n, n) with A_n = sqrt(a_n^2 + b_n^2) [rad] and no
+    scale, or the eigenvectors psi of S M S with omega_n A_n and scale s = K^-1/2
+    (:func:`_deviations_scaled`).
+    """
+
+    modes: np.ndarray
+    amplitude: np.ndarray
+    scale: np.ndarray | None = None
+
+    def deviation(self) -> np.ndarray:
+        """sum_n |phi_en| A_n [rad], shape (N, n) or (n,)."""
+        bound = bound_from_amplitudes(self.modes, self.amplitude)
+        return bound if self.scale is None else bound * self.scale
+
+    def tool_error(self, jac_pos: np.ndarray) -> np.ndarray:
+        """sum_n |J_pos phi_n| A_n [m] for jac_pos (N, 3, n) [m/rad], shape (N,)."""
+        if self.scale is not None:
+            jac_pos = jac_pos * self.scale
+        return tool_bound_from_amplitudes(jac_pos, self.modes, self.amplitude)
+
+
+def _error_bound(jac_pos: np.ndarray, modal: _ModalBound | None) -> np.ndarray:
     """Rigorous first-order bound of |e(t)| [m] per configuration, shape (N,):
     sum_n |J_pos phi_n| sqrt(a_n^2 + b_n^2) (as ``Analysis.error_bound_m``); NaN unless modal.
 
     Args:
         jac_pos: Linear rows of the elastic Jacobian, shape (N, 3, n_e) [m/rad].
-        modal: Modes and modal amplitudes from :func:`_deviations`.
+        modal: The modal bounds from :func:`_deviations`.
     """
     if modal is None:
         return np.full(len(jac_pos), np.nan)
-    return tool_bound_from_amplitudes(jac_pos, *modal)
+    return modal.tool_error(jac_pos)
 
 
 def _evaluate_block(
@@ -505,7 +565,13 @@ def _evaluate_block_numpy(
     state = vector.nominal(x, mass=k.given_inertia is None, gravity=method == "static")
     robot = elastic.robot
     dtheta, omega_min, modal = _deviations(
-        elastic, k, n, method, state.get("mass"), lambda i: robot.q_from_positions(x[i])
+        elastic,
+        k,
+        n,
+        method,
+        state.get("mass"),
+        lambda i: robot.q_from_positions(x[i]),
+        scaled_form=True,
     )
     jac = state["jac"]  # (n_e, 3, N)
     if method == "static":
@@ -523,7 +589,7 @@ def _evaluate_block_numpy(
         "error_y_m": error[1].copy(),
         "error_z_m": error[2].copy(),
         "error_norm_m": np.sqrt(error[0] ** 2 + error[1] ** 2 + error[2] ** 2),
-        "error_bound_m": _error_bound(np.moveaxis(jac, 2, 0).swapaxes(1, 2), modal),
+        "error_bound_m": _error_bound(np.ascontiguousarray(np.transpose(jac, (2, 1, 0))), modal),
         "rotation_error_rad": angle,
         "omega_min_rad_s": np.asarray(omega_min, dtype=float),
         "dominant_element": dominant_index(contribution).astype(np.int32),

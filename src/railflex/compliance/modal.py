@@ -102,7 +102,7 @@ def tool_bound_from_amplitudes(
         modes: Mass-normalised modes, shape (..., n, n) or (n, n).
         amplitude: Modal amplitudes A = sqrt(a^2 + b^2), shape (..., n) or (n,) [rad].
     """
-    images = np.einsum("...ie,...ek->...ik", jac_pos, modes)  # J_pos phi_n; einsum beats matmul
+    images = jac_pos @ modes  # J_pos phi_n (N, 3, n): 3-5x faster than einsum for contiguous
     return np.sum(np.sqrt(np.einsum("...ik,...ik->...k", images, images)) * amplitude, axis=-1)
 
 
