@@ -87,7 +87,8 @@ BATCH_COLUMNS = (
 #: Configurations per inner block (bounds the temporaries: about 3 kB per configuration).
 BLOCK = 4096
 #: The same for the numpy kernel (about 3.3 kB per configuration, 66 MB a block): with two
-#: threads, 20000 measured fastest of 4096-20000 here (fewer Python steps under the GIL).
+#: threads, 6000 to 25000 measured alike here (within the machine's noise), 4096 slower
+#: (more Python steps under the GIL).
 NUMPY_BLOCK = 20_000
 #: Kernels of :func:`evaluate_batch`.
 KERNELS = ("loop", "numpy")
