@@ -433,17 +433,24 @@ def small_sample(robot):
 
 
 @pytest.mark.parametrize(
-    ("name", "method"), [("physical", "modal"), ("paper", "paper"), ("physical", "static")]
+    ("name", "method", "load"),
+    [
+        ("physical", "modal", None),
+        ("paper", "paper", None),
+        ("physical", "static", None),
+        ("physical", "static", (30.0, -20.0, -150.0)),
+    ],
 )
-def test_optimizer_model_matches_analyze_and_gradient(models, small_sample, name, method):
-    """The fast path (M(q) and gravity split by link) against analyze on a rebuilt robot, and
-    its gradient against finite differences."""
+def test_optimizer_model_matches_analyze_and_gradient(models, small_sample, name, method, load):
+    """The fast path (M(q) and gravity split by link, the tool load's J^T F) against analyze
+    on a rebuilt robot, and its gradient against finite differences."""
     elastic = models[name]
     groups = section_groups(elastic)
-    problem = _Problem(elastic, method, small_sample, groups)
+    load = None if load is None else np.array(load)
+    problem = _Problem(elastic, method, small_sample, groups, load)
     x = np.random.default_rng(0).uniform(-0.3, 0.3, len(groups))
     norms, grads = problem.evaluate(x)
-    design = evaluate_design(elastic, method, small_sample, groups, x)
+    design = evaluate_design(elastic, method, small_sample, groups, x, load)
     np.testing.assert_allclose(norms, design.errors_m, rtol=1e-10, atol=1e-15)
     step = 1e-5
     fd = np.stack(
@@ -472,6 +479,24 @@ def test_optimize_under_the_arms_own_mass_is_no_worse(robot, models, small_sampl
     start, best = result.validate(small_sample)
     assert start == pytest.approx(result.start.worst_error_m, rel=1e-12)
     assert best == pytest.approx(result.best.worst_error_m, rel=1e-12)
+
+
+def test_optimize_static_with_a_tool_load(models, small_sample):
+    """A tool load changes the static optimum; the result reports and validates with it."""
+    load = np.array([0.0, 0.0, -200.0])
+    loaded = optimize_radii(models["physical"], small_sample, "static", load_n=load)
+    gravity_only = optimize_radii(models["physical"], small_sample, "static")
+    assert loaded.to_dict()["load_n"] == load.tolist()
+    assert gravity_only.to_dict()["load_n"] is None
+    assert loaded.start.worst_error_m > gravity_only.start.worst_error_m
+    assert loaded.best.worst_error_m <= loaded.start.worst_error_m
+    start, best = loaded.validate(small_sample)
+    assert start == pytest.approx(loaded.start.worst_error_m, rel=1e-12)
+    assert best == pytest.approx(loaded.best.worst_error_m, rel=1e-12)
+    with pytest.raises(ParameterError, match="static method only"):
+        optimize_radii(models["physical"], small_sample, "modal", load_n=load)
+    with pytest.raises(ParameterError, match="three finite numbers"):
+        optimize_radii(models["physical"], small_sample, "static", load_n=[1.0, 2.0])
 
 
 def test_optimize_not_converged_still_reports_best(models, small_sample):
@@ -576,6 +601,8 @@ def test_cli_sweep_writes_files(tmp_path, capsys):
         ["influence", "--samples", "-1"],
         ["optimize", "--budget", "0.5", "--samples", "2"],
         ["optimize", "--bounds", "0.04:0.01", "--samples", "2"],
+        ["optimize", "--load", "0,0,-10", "--samples", "2"],
+        ["optimize", "--method", "static", "--load", "0,-10", "--samples", "2"],
         ["influence", "--compliance", "paper", "--inertia", "model"],
     ],
 )
@@ -589,6 +616,22 @@ def test_cli_optimize_default_budget_no_worse(capsys):
     assert data["best"]["worst_error_m"] <= data["start"]["worst_error_m"]
     assert data["best"]["mass_kg"] <= data["budget_kg"] * (1 + 1e-9)
     assert len(data["best"]["radii_m"]) == 7
+
+
+def test_cli_optimize_static_under_a_tool_load(capsys):
+    """``--load`` reaches the optimiser: the start design's worst case is analyze's under it."""
+    argv = ["optimize", "--method", "static", "--samples", "4", "--json"]
+    assert run_cli([*argv, "--load", "0,0,-150"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["load_n"] == [0.0, 0.0, -150.0]
+    robot = load_robot("rail_arm")
+    elastic = ElasticModel(robot, preset("physical"))
+    sample = workspace_sample(robot, 4, seed=data["seed"])
+    worst = max(
+        analyze(elastic, p, "static", np.array([0.0, 0.0, -150.0])).error.norm_m for p in sample
+    )
+    assert data["start"]["worst_error_m"] == pytest.approx(worst, rel=1e-12)
+    assert data["best"]["worst_error_m"] <= data["start"]["worst_error_m"]
 
 
 def test_cli_report(tmp_path, capsys):

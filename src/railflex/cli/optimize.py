@@ -15,10 +15,12 @@ from typing import Any
 from railflex.cli.common import (
     add_compliance_arguments,
     add_json_argument,
+    add_load_argument,
     add_q_argument,
     add_robot_arguments,
     elastic_from_args,
     emit_json,
+    parse_load,
     parse_positions,
     parse_range,
     robot_from_args,
@@ -44,6 +46,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_robot_arguments(parser)
     add_compliance_arguments(parser)
+    add_load_argument(parser)
     add_q_argument(parser, "; given, optimise at this configuration instead of a sample")
     add_sample_arguments(parser, 64, "to take the worst case over")
     parser.add_argument(
@@ -83,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
         samples = parse_positions(args.q, robot)[None, :]
     else:
         samples = sample_from_args(args, robot)
+    load = parse_load(args.load, args.method)
     bounds = None if args.bounds is None else parse_range(args.bounds, "--bounds")
     if args.max_iterations < 1:
         raise RailflexError(f"--max-iterations must be at least 1, got {args.max_iterations}")
@@ -94,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
         bounds,
         args.max_iterations,
         progress=show_progress(),
+        load_n=load,
     )
     payload = {"robot": robot.name, "seed": args.seed, **result.to_dict()}
     if args.validate:
@@ -126,6 +131,9 @@ def _print(name: str, result: OptimizationResult, payload: dict[str, Any]) -> No
         f"configuration(s); SLSQP {status}: {result.message} ({result.iterations} iterations, "
         f"{result.evaluations} evaluations)"
     )
+    if result.load_n is not None:
+        fx, fy, fz = result.load_n
+        print(f"tool load ({fx:g}, {fy:g}, {fz:g}) N, world axes, with gravity")
     if not result.converged:
         print("the best feasible design found is reported")
     print(

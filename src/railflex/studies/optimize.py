@@ -169,6 +169,7 @@ class OptimizationResult:
         evaluations: Evaluations of the error over the sample.
         robot, spec: The best design's robot (link inertias scaled) and compliance spec.
         elastic: The starting design.
+        load_n: The tool load of the static method [N], shape (3,), or None.
     """
 
     method: str
@@ -185,11 +186,12 @@ class OptimizationResult:
     robot: Robot
     spec: ComplianceSpec
     elastic: ElasticModel = dataclasses.field(repr=False)
+    load_n: np.ndarray | None = None
 
     def validate(self, samples: np.ndarray) -> tuple[float, float]:
         """Worst-case |e| [m] of the start and best designs over other ``samples`` (S, nv)."""
         start, best = (
-            max(analyze(model, p, self.method).error.norm_m for p in samples)
+            max(analyze(model, p, self.method, self.load_n).error.norm_m for p in samples)
             for model in (self.elastic, ElasticModel(self.robot, self.spec))
         )
         return start, best
@@ -210,6 +212,7 @@ class OptimizationResult:
             ],
             "samples": len(self.samples),
             "budget_kg": self.budget_kg,
+            "load_n": None if self.load_n is None else self.load_n.tolist(),
             "radius_lower_m": self.radius_bounds_m[0].tolist(),
             "radius_upper_m": self.radius_bounds_m[1].tolist(),
             "converged": self.converged,
@@ -226,7 +229,12 @@ class _Problem:
     """The sample's errors as a function of x = ln s, with analytic gradients."""
 
     def __init__(
-        self, elastic: ElasticModel, method: str, samples: np.ndarray, groups: list[SectionGroup]
+        self,
+        elastic: ElasticModel,
+        method: str,
+        samples: np.ndarray,
+        groups: list[SectionGroup],
+        load_n: np.ndarray | None = None,
     ):
         spec = elastic.spec
         self.elastic = elastic
@@ -239,7 +247,13 @@ class _Problem:
         power = np.array([4.0 if e.kind == "bending" else 2.0 for e in spec.elements])
         self.kappa0 = spec.torsional_stiffness
         self.dkappa_unit = self.member * power  # d ln kappa_e / d x_g
-        self.functions = [ErrorFunction(elastic, p, method) for p in samples]
+        self.functions = [ErrorFunction(elastic, p, method, load_n) for p in samples]
+        # J_pos^T F of the tool load: the sections do not change the kinematics, so it is
+        # the same for every design (zero without a load).
+        self.load_force = np.zeros((len(samples), n))
+        if load_n is not None:
+            for i, f in enumerate(self.functions):
+                self.load_force[i] = elastic.elastic_jacobian(f.q)[:3].T @ load_n
         self.given = spec.given_inertia_kg_m2
         if self.given is not None:
             self.mass0 = np.array([e.mass_kg for e in spec.elements])
@@ -303,6 +317,7 @@ class _Problem:
         force = dforce = None
         if self.parts_force is not None:
             force = np.einsum("sgi,g->si", self.parts_force, np.append(s2, 1.0))
+            force = force + self.load_force
             dforce = 2 * self.parts_force[:, :n_g] * s2[None, :, None]
         first = self.functions[0]
         dtheta = deviation(self.method, kappa, mass, first.dtheta0, first.rate0, force)
@@ -372,6 +387,7 @@ def optimize_radii(
     radius_bounds_m: tuple[float, float] | None = None,
     max_iterations: int = 100,
     progress: bool = False,
+    load_n: np.ndarray | None = None,
 ) -> OptimizationResult:
     """Minimise the worst-case tool error norm over ``samples`` (S, nv) by the section radii.
 
@@ -383,12 +399,15 @@ def optimize_radii(
         radius_bounds_m: (min, max) radius of every element [m]; default 0.5x..2x each
             element's starting radius.
         max_iterations: SLSQP iteration limit.
+        progress: Show a progress bar of the iterations.
+        load_n: Force on the tool [N], world axes, shape (3,) (``static`` only; default none).
 
     Raises:
         ParameterError: an element without a radius, bad bounds, bounds that leave a group no
             common radius, or a budget below the lightest design the bounds allow.
     """
     check_method(method)
+    load = _check_load(load_n, method)
     spec = elastic.spec
     missing = [e.name for e in spec.elements if e.radius_m is None]
     if missing:
@@ -414,7 +433,7 @@ def optimize_radii(
                 f"of joint {g.joint!r}, starting radii {radius0[list(g.elements)].tolist()} m): "
                 "widen the bounds"
             )
-    problem = _Problem(elastic, method, samples, groups)
+    problem = _Problem(elastic, method, samples, groups, load)
     start_mass = float(problem.group_mass0.sum())
     budget = start_mass if budget_kg is None else float(budget_kg)
     if not np.isfinite(budget) or budget <= 0:
@@ -475,8 +494,8 @@ def optimize_radii(
         raise RailflexError(
             "the optimisation met no point within the mass budget; " + str(result.message)
         )
-    start = evaluate_design(elastic, method, samples, groups, np.zeros(len(groups)))
-    best_design = evaluate_design(elastic, method, samples, groups, evaluate.best_x)
+    start = evaluate_design(elastic, method, samples, groups, np.zeros(len(groups)), load)
+    best_design = evaluate_design(elastic, method, samples, groups, evaluate.best_x, load)
     robot, best_spec = _design_models(elastic, groups, evaluate.best_x)
     return OptimizationResult(
         method,
@@ -493,7 +512,20 @@ def optimize_radii(
         robot,
         best_spec,
         elastic,
+        load,
     )
+
+
+def _check_load(load_n: np.ndarray | None, method: str) -> np.ndarray | None:
+    """The tool load as (3,) [N], or None; raises ParameterError unless static with 3 values."""
+    if load_n is None:
+        return None
+    load = np.asarray(load_n, dtype=float)
+    if method != "static":
+        raise ParameterError(f"a tool load applies to the static method only, not {method!r}")
+    if load.shape != (3,) or not np.all(np.isfinite(load)):
+        raise ParameterError(f"the tool load must be three finite numbers [N], got {load_n!r}")
+    return load
 
 
 def _design_models(
@@ -516,12 +548,14 @@ def evaluate_design(
     samples: np.ndarray,
     groups: list[SectionGroup],
     x: np.ndarray,
+    load_n: np.ndarray | None = None,
 ) -> Design:
-    """Build design x = ln s (scaled spec and robot) and evaluate it with ``analyze``."""
+    """Build design x = ln s (scaled spec and robot) and evaluate it with ``analyze``
+    (``load_n`` [N], shape (3,): the tool load of the static method)."""
     robot, spec = _design_models(elastic, groups, x)
     model = ElasticModel(robot, spec)
-    errors = np.array([analyze(model, p, method).error.norm_m for p in samples])
-    at_home = analyze(model, None, method)
+    errors = np.array([analyze(model, p, method, load_n).error.norm_m for p in samples])
+    at_home = analyze(model, None, method, load_n)
     if spec.has_given_inertia:
         masses = np.array([sum(spec.elements[i].mass_kg for i in g.elements) for g in groups])
     else:
