@@ -86,10 +86,11 @@ BATCH_COLUMNS = (
 
 #: Configurations per inner block (bounds the temporaries: about 3 kB per configuration).
 BLOCK = 4096
-#: The same for the numpy kernel (about 3.3 kB per configuration, 66 MB a block): with two
-#: threads, 6000 to 25000 measured alike here (within the machine's noise), 4096 slower
-#: (more Python steps under the GIL).
-NUMPY_BLOCK = 20_000
+#: The same for the numpy kernel (about 3.3 kB per configuration, 33 MB a block; it divides
+#: the map's default chunk of 50000). With two threads, ``paper`` measured fastest at 10000
+#: of 6250-20000 (2.3 against 2.1 million/s at 20000: the kinematics' (3, N) arrays stay in
+#: the cache), ``modal`` alike from 6000 to 25000; smaller blocks take more Python steps.
+NUMPY_BLOCK = 10_000
 #: Kernels of :func:`evaluate_batch`.
 KERNELS = ("loop", "numpy")
 
@@ -590,7 +591,11 @@ def _evaluate_block_numpy(
         "error_y_m": error[1].copy(),
         "error_z_m": error[2].copy(),
         "error_norm_m": np.sqrt(error[0] ** 2 + error[1] ** 2 + error[2] ** 2),
-        "error_bound_m": _error_bound(np.ascontiguousarray(np.transpose(jac, (2, 1, 0))), modal),
+        "error_bound_m": (
+            np.full(n, np.nan)
+            if modal is None  # else J_pos as (N, 3, n_e), contiguous for the matmul
+            else modal.tool_error(np.ascontiguousarray(np.transpose(jac, (2, 1, 0))))
+        ),
         "rotation_error_rad": angle,
         "omega_min_rad_s": np.asarray(omega_min, dtype=float),
         "dominant_element": dominant_index(contribution).astype(np.int32),

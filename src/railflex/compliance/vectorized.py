@@ -91,6 +91,16 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-2)
 
 
+def _cross_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = a x b for (3, N) arrays (or (3, 1), broadcast), written into out (3, N)."""
+    np.multiply(a[1], b[2], out=out[0])
+    out[0] -= a[2] * b[1]
+    np.multiply(a[2], b[0], out=out[1])
+    out[1] -= a[0] * b[2]
+    np.multiply(a[0], b[1], out=out[2])
+    out[2] -= a[1] * b[0]
+
+
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a . b over axis -2 (components)."""
     return a[..., 0, :] * b[..., 0, :] + a[..., 1, :] * b[..., 1, :] + a[..., 2, :] * b[..., 2, :]
@@ -281,29 +291,33 @@ class ChainKernel:
         tool_p = p + _combine_or_zero(cols, self.tool_t)
         tool_cols = cols if self.tool_rot is None else _times_matrix(cols, self.tool_rot)
         full = (3, n)
-        w = np.empty((self.n_e, 3, n))
-        pe = np.empty((self.n_e, 3, n))
-        for e in range(self.n_e):
-            jt = self.joints[self._joint_of(e)]
-            axis = _combine_or_zero(r_elem[e], jt.axis)
-            w[e] = np.broadcast_to(axis, full)
-            pe[e] = np.broadcast_to(p_elem[e], full)
         tool_full = np.broadcast_to(tool_p, full)
-        jac = _cross(w, tool_full[None] - pe)
-        prismatic = ~self.revolute
-        jac[prismatic] = w[prismatic]
-        jac *= self.scale[:, None, None]
+        axes = [
+            _combine_or_zero(r_elem[e], self.joints[self._joint_of(e)].axis)
+            for e in range(self.n_e)
+        ]  # world axis per element, (3, N) or (3, 1)
+        jac = np.empty((self.n_e, 3, n))
+        for e, axis in enumerate(axes):  # element by element: no (n_e, 3, N) temporaries
+            if self.revolute[e]:
+                _cross_into(axis, tool_full - p_elem[e], jac[e])
+            else:
+                jac[e] = axis
+            if self.scale[e] != 1.0:
+                jac[e] *= self.scale[e]
         state: dict[str, Any] = {
             "tool_p": np.ascontiguousarray(tool_full),
             "tool_r": np.stack([np.broadcast_to(c, full) for c in tool_cols], axis=1),
             "jac": jac,
-            "w": w,
-            "p": pe,
             "motions": motions,
             "r_elem": r_elem,
             "n": n,
         }
         if mass or gravity:
+            w = np.empty((self.n_e, 3, n))
+            pe = np.empty((self.n_e, 3, n))
+            for e, axis in enumerate(axes):
+                w[e] = axis
+                pe[e] = p_elem[e]
             forces, moments = self._composites(bodies, w, pe, n)
             if mass:
                 state["mass"] = self._mass(forces, moments, w, pe)
