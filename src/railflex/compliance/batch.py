@@ -121,6 +121,7 @@ class _Kernel:
         self.s = 1.0 / np.sqrt(self.kappa)  # S = K^-1/2 of the scaled eigenproblem
         self.s_outer = self.s[:, None] * self.s[None, :]
         self.dtheta0, self.rate0 = spec.initial.vectors(spec.lengths_m)
+        self.sign0 = np.where(self.dtheta0 < 0, -1.0, 1.0)  # the bound takes dtheta0's sign
         self.initial_over_s = np.stack([self.dtheta0, self.rate0], axis=1) / self.s[:, None]
         self.given_inertia = spec.given_inertia_kg_m2
         self.gravity_model: pin.Model | None = None
@@ -423,10 +424,9 @@ def _deviations(
             solution = solve_modes(k.kappa, constant_mass)
             omega = solution.omega_rad_s
             if method == "modal":
-                sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
                 a, b = modal_coordinates(solution, constant_mass, k.dtheta0, k.rate0)
                 modal = _ModalBound(solution.modes, np.hypot(a, b))
-                dtheta = sign * modal.deviation()
+                dtheta = k.sign0 * modal.deviation()
         return dtheta, np.full(n, omega.min()), modal
     assert mass is not None
     if method == "paper":
@@ -443,10 +443,9 @@ def _deviations(
     _check_mass(elastic, k, mass, rigid_q, mu)
     solution = _modes_from_scaled(s, mu, psi)
     if method == "modal":
-        sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
         a, b = modal_coordinates(solution, mass, k.dtheta0, k.rate0)
         modal = _ModalBound(solution.modes, np.hypot(a, b))
-        dtheta = sign * modal.deviation()
+        dtheta = k.sign0 * modal.deviation()
     return dtheta, solution.omega_rad_s.min(axis=1), modal
 
 
@@ -468,8 +467,7 @@ def _deviations_scaled(
         return None, omega_min, None
     uv = psi.swapaxes(1, 2) @ k.initial_over_s  # (N, n, 2): psi_n . (dtheta0, rate0) / s
     modal = _ModalBound(psi, np.hypot(uv[..., 0], uv[..., 1] * np.sqrt(mu)), k.s)
-    sign = np.where(k.dtheta0 < 0, -1.0, 1.0)
-    return sign * modal.deviation(), omega_min, modal
+    return k.sign0 * modal.deviation(), omega_min, modal
 
 
 @dataclass(frozen=True)

@@ -84,13 +84,6 @@ class _Joint:
     diagonal_inertia: bool
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over axis -2 (components), broadcasting the rest."""
-    a0, a1, a2 = a[..., 0, :], a[..., 1, :], a[..., 2, :]
-    b0, b1, b2 = b[..., 0, :], b[..., 1, :], b[..., 2, :]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-2)
-
-
 def _cross_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """out = a x b for (3, N) arrays (or (3, 1), broadcast), written into out (3, N)."""
     np.multiply(a[1], b[2], out=out[0])
@@ -377,11 +370,11 @@ class ChainKernel:
                 c_full = np.broadcast_to(c_c, (3, n))
                 centres[e] = c_full
                 if self.revolute[e]:
-                    v = _cross(w[e], c_full - pe[e])
+                    _cross_into(w[e], c_full - pe[e], forces[e])
                     moments[e] = np.einsum("abn,bn->an", np.broadcast_to(i_c, (3, 3, n)), w[e])
                 else:
-                    v = w[e]
-                forces[e] = m_c * v
+                    forces[e] = w[e]
+                forces[e] *= m_c
         return (forces, centres), moments
 
     def _mass(self, forces, moments, w, pe) -> np.ndarray:

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -248,12 +248,13 @@ class _Problem:
         self.kappa0 = spec.torsional_stiffness
         self.dkappa_unit = self.member * power  # d ln kappa_e / d x_g
         self.functions = [ErrorFunction(elastic, p, method, load_n) for p in samples]
-        # J_pos^T F of the tool load: the sections do not change the kinematics, so it is
-        # the same for every design (zero without a load).
-        self.load_force = np.zeros((len(samples), n))
-        if load_n is not None:
-            for i, f in enumerate(self.functions):
-                self.load_force[i] = elastic.elastic_jacobian(f.q)[:3].T @ load_n
+        # J_pos^T F of the tool load (static): the sections do not change the kinematics, so
+        # it is the same for every design.
+        self.load_force = (
+            np.stack([cast(np.ndarray, f.load_force) for f in self.functions])
+            if method == "static"
+            else None
+        )
         self.given = spec.given_inertia_kg_m2
         if self.given is not None:
             self.mass0 = np.array([e.mass_kg for e in spec.elements])

@@ -31,6 +31,7 @@ class ErrorFunction:
         mass: The spec's M: diag(J) or M(q), shape (n, n) [kg m^2].
         dtheta0, rate0: Initial conditions, shape (n,) [rad], [rad/s].
         force: Generalised force on the elastic coordinates (static), shape (n,) [N m], or None.
+        load_force: The tool load's share of it, J_pos^T F (static), shape (n,) [N m], or None.
         nominal_m: Tool position at q, shape (3,) [m].
     """
 
@@ -56,10 +57,12 @@ class ErrorFunction:
         _, self.mass = inertia_and_mass(elastic, self.q)
         self.dtheta0, self.rate0 = spec.initial.vectors(spec.lengths_m)
         self.force: np.ndarray | None = None
+        self.load_force: np.ndarray | None = None
         if method == "static":
             load = np.zeros(3) if load_n is None else np.asarray(load_n, dtype=float)
             jac = elastic.elastic_jacobian(self.q)
-            self.force = elastic.gravity_force(self.q) + jac[:3].T @ load
+            self.load_force = jac[:3].T @ load
+            self.force = elastic.gravity_force(self.q) + self.load_force
         self.nominal_m = elastic.tool_pose(self.q).translation.copy()
 
     @property
