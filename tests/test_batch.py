@@ -161,15 +161,16 @@ def test_bad_input(models):
         evaluate_batch(elastic, np.zeros((2, 7)), "exact")
 
 
+@pytest.mark.parametrize("kernel", ["numpy", "loop"])
 @pytest.mark.parametrize("method", ["paper", "modal", "static"])
-def test_singular_mass_matrix_raises_as_analyze(models, method):
+def test_singular_mass_matrix_raises_as_analyze(models, method, kernel):
     """The paper preset's elements 1 and 2 coincide: M(q) from the model is singular."""
     elastic = ElasticModel(models["paper"].robot, preset("paper").with_inertia(None))
     positions = random_positions(elastic, n=4)
     with pytest.raises(SingularMassMatrixError) as ref:
         analyze(elastic, positions[0], method)
     with pytest.raises(SingularMassMatrixError) as got:
-        evaluate_batch(elastic, positions, method)
+        evaluate_batch(elastic, positions, method, kernel=kernel)
     assert str(got.value) == str(ref.value)
 
 

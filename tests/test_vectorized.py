@@ -35,7 +35,7 @@ import railflex.compliance.batch as batch
 from railflex.compliance import ElasticModel, analyze, preset
 from railflex.compliance.batch import BATCH_COLUMNS, PhysicsEvaluator, evaluate_batch
 from railflex.compliance.vectorized import ChainKernel, UnsupportedModel
-from railflex.exceptions import RailflexError, SingularMassMatrixError
+from railflex.exceptions import RailflexError
 
 N_CONFIGS = 500
 EPS = np.finfo(float).eps
@@ -348,17 +348,6 @@ def test_blocks_and_shapes(models, monkeypatch):
             assert values.shape == (n,), name
             expected = np.int32 if name == "dominant_element" else np.float64
             assert values.dtype == expected, name
-
-
-@pytest.mark.parametrize("method", ["paper", "modal", "static"])
-def test_singular_mass_matrix_raises_as_analyze(models, method):
-    elastic = ElasticModel(models["paper"].robot, preset("paper").with_inertia(None))
-    positions = random_positions(elastic, n=4)
-    with pytest.raises(SingularMassMatrixError) as ref:
-        analyze(elastic, positions[0], method)
-    with pytest.raises(SingularMassMatrixError) as got:
-        evaluate_batch(elastic, positions, method, kernel="numpy")
-    assert str(got.value) == str(ref.value)
 
 
 def test_unknown_kernel(models):
