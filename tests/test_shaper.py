@@ -18,9 +18,11 @@ from railflex.methods.shaper import (
     ShaperError,
     band_width,
     convolve,
+    design_batch,
     design_shaper,
     residual_vibration,
     sensitivity_curve,
+    shaper_table,
 )
 from railflex.studies.shaper_plot import plot_sensitivity
 
@@ -325,6 +327,67 @@ def test_convolution_multiplies_residual_vibrations():
             residual_vibration(convolve(a, b), omega, zeta), expected, rtol=1e-10, atol=1e-15
         )
     assert convolve(a, b).kind == "zvd*ei"
+
+
+# --- batched design and the table ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", SHAPERS)
+def test_batched_design_equals_one_design_per_row(kind):
+    rng = np.random.default_rng(12)
+    omega = rng.uniform(20.0, 400.0, 9)
+    zeta = rng.choice([0.0, 0.02, 0.05], 9)
+    times, amps = design_batch(kind, omega, zeta)
+    assert times.shape == amps.shape == (9, {"none": 1, "zv": 2, "zvd": 3, "ei": 3}[kind])
+    for i in range(9):
+        one = design_shaper(kind, omega[i], zeta[i])
+        np.testing.assert_allclose(times[i], one.times_s, rtol=1e-14)
+        np.testing.assert_allclose(amps[i], one.amplitudes, rtol=1e-14)
+        # each row cancels (zv, zvd) its own mode, integrated independently
+        if kind in ("zv", "zvd"):
+            assert impulse_ratio(Shaper(kind, times[i], amps[i]), omega[i], zeta[i]) < 1e-9
+    scalar_times, _ = design_batch(kind, omega, 0.02)
+    np.testing.assert_allclose(scalar_times[0], design_shaper(kind, omega[0], 0.02).times_s)
+
+
+def test_batched_design_refuses_bad_input():
+    with pytest.raises(ShaperError, match=r"omega = -1.0 rad/s must be finite and > 0"):
+        design_batch("zv", np.array([10.0, -1.0]), 0.02)
+    with pytest.raises(ShaperError, match=r"2 damping ratios for 3 design frequencies"):
+        design_batch("zv", np.array([1.0, 2.0, 3.0]), np.array([0.01, 0.02]))
+    with pytest.raises(ShaperError, match=r"outside \[0, 1\)"):
+        design_batch("zvd", np.array([10.0]), np.array([1.2]))
+    with pytest.raises(ShaperError, match=r"unknown shaper 'zz'"):
+        design_batch("zz", np.array([10.0]), 0.0)
+
+
+def test_shaper_table_undamped_rows_equal_the_closed_forms():
+    level = 0.05
+    rows = {row.kind: row for row in shaper_table(OMEGA, 0.0, level=level)}
+    assert list(rows) == list(SHAPERS)
+    half = math.pi / OMEGA
+    expected = {  # delay [s], band edges from the closed-form curves, residual at design
+        "none": (0.0, 0.0, 1.0),
+        "zv": (half, 2 - 4 / math.pi * math.acos(level), 0.0),
+        "zvd": (2 * half, 2 - 4 / math.pi * math.acos(math.sqrt(level)), 0.0),
+        "ei": (2 * half, 2 - 2 / math.pi * math.acos((3 * level - 1) / (1 + level)), level),
+    }
+    for kind, (delay, width, residual) in expected.items():
+        np.testing.assert_allclose(rows[kind].delay_s, delay, rtol=1e-14, err_msg=kind)
+        np.testing.assert_allclose(rows[kind].band_width, width, rtol=1e-7, err_msg=kind)
+        np.testing.assert_allclose(rows[kind].residual_at_design, residual, atol=1e-12)
+
+
+def test_shaper_table_over_two_damped_modes():
+    omegas, zetas = [OMEGA, 3.1 * OMEGA], [0.02, 0.04]
+    rows = shaper_table(omegas, zetas, kinds=("zvd", "ei"), ei_tolerance=0.1)
+    zvd, ei = rows
+    assert zvd.kind == "zvd" and ei.kind == "ei"
+    assert zvd.residual_at_design < 1e-12
+    # EI's largest V over the two modes: V_tol on a mode times the other factor's |V| <= 1
+    assert 0.0 < ei.residual_at_design <= 0.1 + 1e-12
+    period = [2 * math.pi / (w * math.sqrt(1 - z**2)) for w, z in zip(omegas, zetas, strict=True)]
+    np.testing.assert_allclose(zvd.delay_s, sum(period), rtol=1e-14)
 
 
 # --- bad input ----------------------------------------------------------------------------------

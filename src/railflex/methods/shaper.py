@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import brentq, root
@@ -137,20 +138,20 @@ def _modes(
     return [(_check_omega(w), _check_zeta(z)) for w, z in zip(omegas, zetas, strict=True)]
 
 
-def _zv(omega: float, zeta: float) -> tuple[np.ndarray, np.ndarray]:
+def _zv(zeta: float) -> tuple[np.ndarray, np.ndarray]:
+    """ZV at omega = 1 rad/s: times [s], amplitudes."""
     beta = math.sqrt(1.0 - zeta * zeta)
     k = math.exp(-zeta * math.pi / beta)
-    half_period = math.pi / (omega * beta)
-    return np.array([0.0, half_period]), np.array([1.0, k]) / (1.0 + k)
+    return np.array([0.0, math.pi / beta]), np.array([1.0, k]) / (1.0 + k)
 
 
-def _zvd(omega: float, zeta: float) -> tuple[np.ndarray, np.ndarray]:
+def _zvd(zeta: float) -> tuple[np.ndarray, np.ndarray]:
+    """ZVD at omega = 1 rad/s: times [s], amplitudes."""
     beta = math.sqrt(1.0 - zeta * zeta)
     k = math.exp(-zeta * math.pi / beta)
-    half_period = math.pi / (omega * beta)
-    return np.array([0.0, half_period, 2.0 * half_period]), np.array([1.0, 2 * k, k * k]) / (
-        1.0 + k
-    ) ** 2
+    half_period = math.pi / beta
+    amps = np.array([1.0, 2 * k, k * k]) / (1.0 + k) ** 2
+    return np.array([0.0, half_period, 2.0 * half_period]), amps
 
 
 def _ei_closed_form(tolerance: float) -> tuple[np.ndarray, np.ndarray]:
@@ -218,12 +219,39 @@ def _ei_numeric(zeta: float, tolerance: float) -> tuple[np.ndarray, np.ndarray, 
     return times, amps, np.array([r_lo, r_hi])
 
 
-def _ei(omega: float, zeta: float, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
-    if zeta == 0.0:
+@lru_cache(maxsize=256)
+def _unit_impulses(kind: str, zeta: float, tolerance: float) -> tuple[tuple[float, ...], ...]:
+    """The shaper ``kind`` at omega = 1 rad/s: (times [s], amplitudes) as tuples (cached; a
+    design at omega has the same amplitudes and its times divided by omega)."""
+    if kind == "none":
+        times, amps = np.zeros(1), np.ones(1)
+    elif kind == "zv":
+        times, amps = _zv(zeta)
+    elif kind == "zvd":
+        times, amps = _zvd(zeta)
+    elif zeta == 0.0:
         times, amps = _ei_closed_form(tolerance)
     else:
         times, amps, _ = _ei_numeric(zeta, tolerance)
-    return times / omega, amps
+    return tuple(times.tolist()), tuple(amps.tolist())
+
+
+def _check_kind(kind: str) -> None:
+    if kind not in SHAPERS:
+        raise ShaperError(f"unknown shaper {kind!r}; choose one of: {', '.join(SHAPERS)}")
+
+
+def _check_tolerance(ei_tolerance: float) -> float:
+    try:
+        tol = float(ei_tolerance)
+    except (TypeError, ValueError):
+        tol = math.nan
+    if not (math.isfinite(tol) and 0.0 < tol < 1.0):
+        raise ShaperError(
+            f"EI vibration tolerance {ei_tolerance!r} is outside (0, 1); give a fraction such "
+            "as 0.05 (5 %)"
+        )
+    return tol
 
 
 def convolve(a: Shaper, b: Shaper) -> Shaper:
@@ -257,30 +285,96 @@ def design_shaper(
         ShaperError: unknown kind, omega <= 0 or non-finite, zeta outside [0, 1), ei_tolerance
             outside (0, 1), or an EI design that does not converge.
     """
-    if kind not in SHAPERS:
-        raise ShaperError(f"unknown shaper {kind!r}; choose one of: {', '.join(SHAPERS)}")
+    _check_kind(kind)
     modes = _modes(omega_rad_s, zeta)
-    try:
-        tol = float(ei_tolerance)
-    except (TypeError, ValueError):
-        tol = math.nan
-    if not (math.isfinite(tol) and 0.0 < tol < 1.0):
-        raise ShaperError(
-            f"EI vibration tolerance {ei_tolerance!r} is outside (0, 1); give a fraction such "
-            "as 0.05 (5 %)"
-        )
+    tol = _check_tolerance(ei_tolerance)
     shaper = Shaper(kind, np.zeros(1), np.ones(1))
     if kind == "none":
         return shaper
     for omega, z in modes:
-        if kind == "zv":
-            times, amps = _zv(omega, z)
-        elif kind == "zvd":
-            times, amps = _zvd(omega, z)
-        else:
-            times, amps = _ei(omega, z, tol)
-        shaper = convolve(shaper, Shaper(kind, times, amps))
+        times, amps = _unit_impulses(kind, z, tol)
+        shaper = convolve(shaper, Shaper(kind, np.array(times) / omega, np.array(amps)))
     return shaper
+
+
+def design_batch(
+    kind: str,
+    omega_rad_s: np.ndarray,
+    zeta: float | np.ndarray,
+    ei_tolerance: float = 0.05,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The single-mode shaper ``kind`` for N modes at once (e.g. the dominant mode of each
+    configuration of a map): omega_rad_s shape (N,) [rad/s], zeta a ratio [-] for all or shape
+    (N,). Returns (times_s (N, m) [s], amplitudes (N, m) [-]), m impulses per row (1, 2, 3, 3
+    for none, zv, zvd, ei); row i equals ``design_shaper(kind, omega[i], zeta[i])``.
+
+    Raises:
+        ShaperError: as :func:`design_shaper`.
+    """
+    _check_kind(kind)
+    tol = _check_tolerance(ei_tolerance)
+    omega = np.asarray(omega_rad_s, dtype=float).ravel()
+    good = np.isfinite(omega) & (omega > 0.0)
+    if omega.size == 0:
+        raise ShaperError("no design frequency given; give at least one omega [rad/s] > 0")
+    if not np.all(good):
+        raise ShaperError(
+            f"design frequency omega = {float(omega[~good][0])!r} rad/s must be finite and > 0; "
+            "give the mode's natural frequency [rad/s]"
+        )
+    zetas = np.asarray(zeta, dtype=float).ravel()
+    if zetas.size == 1:
+        zetas = np.full(omega.shape, zetas[0])
+    if zetas.shape != omega.shape:
+        raise ShaperError(
+            f"{zetas.size} damping ratios for {omega.size} design frequencies; give one ratio "
+            "for all modes or one per mode"
+        )
+    unique, index = np.unique(zetas, return_inverse=True)
+    designs = [_unit_impulses(kind, _check_zeta(z), tol) for z in unique]
+    unit_times = np.array([d[0] for d in designs])[index]  # (N, m)
+    amplitudes = np.array([d[1] for d in designs])[index]
+    return unit_times / omega[:, None], amplitudes
+
+
+@dataclass(frozen=True)
+class ShaperFigures:
+    """One shaper's figures, for a move's text output.
+
+    Attributes:
+        kind: The shaper's kind.
+        delay_s: The delay it adds to the move [s].
+        band_width: Width [-] in omega / omega_design of its band V <= level about the first
+            design mode (Singhose's insensitivity).
+        residual_at_design: Its largest residual vibration V [-] over the design modes (0 for
+            ZV and ZVD, V_tol for EI, 1 without shaping).
+    """
+
+    kind: str
+    delay_s: float
+    band_width: float
+    residual_at_design: float
+
+
+def shaper_table(
+    omega_rad_s: float | Sequence[float] | np.ndarray,
+    zeta: float | Sequence[float] | np.ndarray,
+    kinds: Sequence[str] = SHAPERS,
+    ei_tolerance: float = 0.05,
+    level: float = 0.05,
+) -> tuple[ShaperFigures, ...]:
+    """Per shaper kind, designed for the modes ``omega_rad_s`` [rad/s] with ratios ``zeta`` [-]
+    (as :func:`design_shaper`): its delay [s], the width [-] of its band V <= ``level`` about the
+    first mode, and its residual V [-] at the design modes."""
+    modes = _modes(omega_rad_s, zeta)
+    omegas, zetas = [w for w, _ in modes], [z for _, z in modes]
+    rows = []
+    for kind in kinds:
+        shaper = design_shaper(kind, omegas, zetas, ei_tolerance)
+        residual = max(float(residual_vibration(shaper, w, z)) for w, z in modes)
+        width = band_width(shaper, omegas[0], zetas[0], level)
+        rows.append(ShaperFigures(kind, shaper.delay_s, width, residual))
+    return tuple(rows)
 
 
 def residual_vibration(shaper: Shaper, omega_rad_s: np.ndarray | float, zeta: float) -> np.ndarray:
