@@ -386,6 +386,9 @@ def test_shaper_table_over_two_damped_modes():
     assert zvd.residual_at_design < 1e-12
     # EI's largest V over the two modes: V_tol on a mode times the other factor's |V| <= 1
     assert 0.0 < ei.residual_at_design <= 0.1 + 1e-12
+    shaper = design_shaper("ei", omegas, zetas, 0.1)
+    integrated = max(impulse_ratio(shaper, w, z) for w, z in zip(omegas, zetas, strict=True))
+    np.testing.assert_allclose(ei.residual_at_design, integrated, rtol=1e-8)
     period = [2 * math.pi / (w * math.sqrt(1 - z**2)) for w, z in zip(omegas, zetas, strict=True)]
     np.testing.assert_allclose(zvd.delay_s, sum(period), rtol=1e-14)
 
