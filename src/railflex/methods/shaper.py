@@ -29,6 +29,7 @@ factors' V, so it vanishes at every design mode.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -71,15 +72,15 @@ class Shaper:
                 f"a shaper needs as many impulse times as amplitudes (1-D, at least one): "
                 f"got shapes {t.shape} and {a.shape}"
             )
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(a))):
+        times, amps = t.tolist(), a.tolist()  # a few impulses: plain Python is the cheapest
+        if not all(math.isfinite(x) for x in times + amps):
             raise ShaperError("shaper impulse times [s] and amplitudes must be finite")
-        if t[0] != 0.0 or np.any(np.diff(t) <= 0.0):
+        if times[0] != 0.0 or any(b <= a for a, b in itertools.pairwise(times)):
+            raise ShaperError(f"shaper impulse times must start at 0 s and increase: got {times} s")
+        if min(amps) <= 0.0 or abs(math.fsum(amps) - 1.0) > 1e-9:
             raise ShaperError(
-                f"shaper impulse times must start at 0 s and increase: got {t.tolist()} s"
-            )
-        if np.any(a <= 0.0) or abs(a.sum() - 1.0) > 1e-9:
-            raise ShaperError(
-                f"shaper amplitudes must be > 0 and sum to 1: got {a.tolist()} (sum {a.sum():.12g})"
+                f"shaper amplitudes must be > 0 and sum to 1: got {amps} "
+                f"(sum {math.fsum(amps):.12g})"
             )
         object.__setattr__(self, "times_s", t)
         object.__setattr__(self, "amplitudes", a)
@@ -288,12 +289,15 @@ def design_shaper(
     _check_kind(kind)
     modes = _modes(omega_rad_s, zeta)
     tol = _check_tolerance(ei_tolerance)
-    shaper = Shaper(kind, np.zeros(1), np.ones(1))
     if kind == "none":
-        return shaper
+        return Shaper(kind, np.zeros(1), np.ones(1))
+    shapers = []
     for omega, z in modes:
         times, amps = _unit_impulses(kind, z, tol)
-        shaper = convolve(shaper, Shaper(kind, np.array(times) / omega, np.array(amps)))
+        shapers.append(Shaper(kind, np.array(times) / omega, np.array(amps)))
+    shaper = shapers[0]
+    for other in shapers[1:]:
+        shaper = convolve(shaper, other)
     return shaper
 
 
