@@ -274,13 +274,17 @@ def test_bad_series_are_errors(arm: Robot, elastic: ElasticModel) -> None:
 
 # -- in the browser -------------------------------------------------------------------------------
 
-#: After the page has loaded, read the animation's state and the carriage's and ghost tool's
-#: poses at two playback times, and write them into the page as JSON.
+#: After the page has loaded, read the animation's clock twice, then its state and the
+#: carriage's and ghost tool's poses at two playback times, and write them into the page as JSON.
 _PROBE = """
 <script>
+var railflexTimes = [];
+setTimeout(function () { railflexTimes.push(viewer.animator.time); }, %d);
 setTimeout(function () {
   var a = viewer.animator;
-  var out = {playing: a.playing, time: a.time, duration: a.duration, carriage: [], tool: []};
+  railflexTimes.push(a.time);
+  var out = {playing: a.playing, times: railflexTimes, duration: a.duration, carriage: [],
+             tool: []};
   var carriage = viewer.scene_tree.find(["meshcat", "railflex", "nominal", "visuals", "%s"]);
   var tool = viewer.scene_tree.find(["meshcat", "railflex", "tool_error", "ghost_tool"]);
   %s.forEach(function (tau) {
@@ -340,13 +344,15 @@ def test_page_plays_the_move_in_chromium(arm: Robot, elastic: ElasticModel, tmp_
     path = write_move_html(view, tmp_path / "play.html", frames)
     wait_ms = 3000
     text = path.read_text().replace(
-        "</body>", _PROBE % (carriage, json.dumps(taus), wait_ms) + "</body>", 1
+        "</body>", _PROBE % (wait_ms // 2, carriage, json.dumps(taus), wait_ms) + "</body>", 1
     )
     path.write_text(text)
     probe = _play(path, tmp_path, wait_ms)
     assert probe["playing"] is True
     assert probe["duration"] == pytest.approx(frames.playback_s, rel=1e-6)
-    assert 0.5 < probe["time"] <= probe["duration"]  # it has been playing (virtual seconds)
+    # Its clock has advanced from 0 (how far depends on how fast the page loaded).
+    assert 0 <= probe["times"][0] <= probe["times"][1] <= probe["duration"]
+    assert probe["times"][1] > 0
     theta = _theta_of_t(elastic, frames.times_s)
     for i, k in enumerate(picks):
         q = _q_of_t(arm, frames.times_s[k : k + 1])[0]

@@ -39,6 +39,8 @@ DEFAULT_SLOWDOWN = 50.0
 PLAYBACK_FPS = 30.0
 #: Most frames of one animation (bounds the page: about 3 kB per frame for the rail arm).
 MAX_FRAMES = 1000
+#: Time shown after the move's end [s]: a 147 Hz mode with 2 % damping decays to 2.5 % in it.
+MOVE_AFTER_S = 0.2
 #: How many times the browser plays the move.
 REPETITIONS = 1000
 
@@ -275,7 +277,8 @@ def move_legend_rows(
     frames: MoveFrames, frequency_hz: float | None = None, notes: Sequence[str] = ()
 ) -> str:
     """Rows of the legend on the move: the time factor (with how fast a mode of
-    ``frequency_hz`` [Hz] plays), the frame the robots stand at before playing, ``notes``."""
+    ``frequency_hz`` [Hz] plays), the frames, the time of the legend's tool error (the frame
+    the robots stand at before the animation plays), ``notes``."""
     rate = ""
     if frequency_hz is not None:
         rate = (
@@ -287,8 +290,8 @@ def move_legend_rows(
         f"time slowed down &times; {frames.slowdown:g}{rate}",
         f"move of {frames.times_s[-1]:.4g} s in {frames.count} frames, "
         f"played in {frames.playback_s:.3g} s",
-        f"still frame: t = {frames.times_s[peak]:.4g} s"
-        + (", the largest tool error" if frames.tool_error_m is not None else ""),
+        f"tool error above: at t = {frames.times_s[peak]:.4g} s"
+        + (", the frame of the largest" if frames.tool_error_m is not None else ""),
         *(html.escape(note) for note in notes),
     ]
     return "".join(f"<div class='railflex-move'>{row}</div>" for row in rows)
