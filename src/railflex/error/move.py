@@ -1,0 +1,692 @@
+"""The tool's error during and after a rail move, in closed form (issue 12, model.md section 6).
+
+With the arm held and the rail driven by s(t), the elastic coordinates theta obey
+M_tt theta'' + D theta' + K theta = -M_ts s''(t) with M constant; in the mass-normalised modes
+phi_n of K phi = omega^2 M_tt phi (those of ``railflex analyze``) and classical damping,
+
+    eta_n'' + 2 zeta_n omega_n eta_n' + omega_n^2 eta_n = -f_n s''(t),   f_n = phi_n^T M_ts,
+
+theta = sum_n phi_n eta_n, and the first-order tool error is e(t) = J_pos theta(t) =
+sum_n v_n eta_n(t) with v_n = J_pos phi_n [m] (rotation J_rot theta [rad]). It is the dynamic
+error only: gravity's static deflection is a constant the move does not change.
+
+The profile's acceleration is a sum of steps and ramps (:mod:`railflex.methods.profile`), so
+each eta_n is the exact sum of an underdamped oscillator's step and ramp responses (zeta in
+[0, 1)). With sigma = zeta omega, omega_d = omega sqrt(1 - zeta^2), lambda = -sigma + i omega_d,
+on the segment after event k (tau = t - t_k, acceleration A_k + J_k tau):
+
+    eta_n = -f_n ((A_k + J_k tau) / omega^2 - 2 zeta J_k / omega^3) + Re(Z_kn exp(lambda tau)),
+
+a quasi-static part plus one damped phasor Z_kn, which the events update in closed form:
+Z_k = Z_(k-1) exp(lambda (t_k - t_(k-1))) - f (d_k w_step + r_k w_ramp), with
+w_step = (-1 + i zeta / sqrt(1 - zeta^2)) / omega^2 and
+w_ramp = 2 zeta / omega^3 - i (2 zeta^2 - 1) / (omega^2 omega_d). After the move the
+quasi-static part is zero and eta_n = Re(Z_n exp(lambda tau)) rings down freely.
+
+The figures (:func:`move_figures`) sample this closed form exactly, at a step of T_1 / 32
+(T_1 = 2 pi / omega_d of the lowest mode), refine the largest sample by golden-section search
+and the settling crossing by bisection, and skip every stretch of time where the decaying
+bound |e| <= |quasi-static| + sum_n |v_n Z_n| exp(-sigma_n tau) shows that it cannot matter.
+No time-stepping anywhere.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from railflex.compliance.elastic_model import ElasticModel
+from railflex.error.analysis import inertia_and_mass
+from railflex.exceptions import ConfigurationError, ParameterError
+from railflex.methods.damping import Damping, damping_ratios
+from railflex.methods.modal import solve_modes
+from railflex.methods.profile import MoveProfile, shaped
+
+if TYPE_CHECKING:
+    from railflex.methods.shaper import Shaper
+
+#: Default modal damping ratio of a move (measured robot modes: 2-3.6 %).
+DEFAULT_MOVE_ZETA = 0.02
+#: Default tolerance band of the settling time [m].
+DEFAULT_TOLERANCE_M = 10e-6
+#: Default time watched after the move's end [s].
+DEFAULT_AFTER_S = 1.0
+#: Samples per damped period of the lowest mode.
+SAMPLES_PER_PERIOD = 32
+#: Samples evaluated per block (between two pruning checks).
+_BLOCK = 16
+_OFFSETS = np.arange(_BLOCK, dtype=float)
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+#: Golden-section steps of a maximum's refinement: the bracket 2h shrinks to 2h 0.618^20.
+_GOLDEN_STEPS = 20
+
+
+class NoRailError(ConfigurationError):
+    """The robot has no prismatic rail at the root of its chain."""
+
+
+class MoveInputError(ParameterError):
+    """Inputs of :func:`move_figures` of inconsistent shapes or out of range."""
+
+
+@dataclass(frozen=True, eq=False)
+class MoveFigures:
+    """The figures of a rail move at N configurations (first-order tool translation).
+
+    Attributes:
+        peak_error_m: max |e(t)| during the move, t in [0, T_end], shape (N,) [m].
+        residual_error_m: max |e(t)| after it, t in [T_end, T_end + after_s], (N,) [m].
+        settling_time_s: Time after T_end from which |e| stays below the tolerance, (N,) [s]:
+            0 when the residual is below it, NaN when the decaying bound sum_n |v_n Z_n|
+            exp(-sigma_n tau) is still at or above the tolerance at after_s (it may not settle
+            within the window).
+        mode_residual_m: Per mode its free-vibration amplitude after T_end at the tool,
+            |v_n| |Z_n| (the envelope at T_end), shape (N, n) [m].
+    """
+
+    peak_error_m: np.ndarray
+    residual_error_m: np.ndarray
+    settling_time_s: np.ndarray
+    mode_residual_m: np.ndarray
+
+
+@dataclass
+class _Segment:
+    """One stretch between events, for every configuration: e(tau) = qs0 + qs1 tau +
+    Re(sum_n P_n exp(lambda_n tau)), tau in [0, duration), P_n = v_n Z_n (N, 3, n)."""
+
+    qs0: np.ndarray  # (N, 3)
+    qs1: np.ndarray  # (N, 3)
+    phasor: np.ndarray  # (N, 3, n) complex
+    duration: float
+
+    @property
+    def amplitude(self) -> np.ndarray:
+        """|v_n| |Z_n| (N, n) [m]: |Re(P_n exp(lambda_n tau))| <= it exp(-sigma_n tau)."""
+        return np.sqrt(np.sum(self.phasor.real**2 + self.phasor.imag**2, axis=1))
+
+
+class _Sampler:
+    """Exact samples of the closed form at tau0 + s h, s = 0 .. _BLOCK - 1, per configuration.
+
+    The powers exp(lambda_n s h) are tabulated once (N, _BLOCK, 2n) [real; imaginary parts],
+    so that a block of samples is one batched matrix product with the block's phasors
+    P_n exp(lambda_n tau0) and no transcendental function per sample.
+    """
+
+    def __init__(self, decay: np.ndarray, omega_d: np.ndarray, step: np.ndarray):
+        self.decay = decay
+        self.omega_d = omega_d
+        self.step = step
+        self.lam = -decay + 1j * omega_d
+        n_conf, n = decay.shape
+        powers = np.empty((n_conf, _BLOCK, n), dtype=complex)
+        powers[:, 0] = 1.0
+        rho = np.exp(self.lam * step[:, None])
+        filled = 1
+        while filled < _BLOCK:  # doubling: powers[k + filled] = powers[k] rho^filled
+            count = min(filled, _BLOCK - filled)
+            powers[:, filled : filled + count] = powers[:, :count] * rho[:, None, :]
+            rho = rho * rho
+            filled += count
+        self.table = np.concatenate([powers.real, powers.imag], axis=2)
+
+    def phase(self, rows: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """exp(lambda_n tau) (M, n) for tau (M,) [s]."""
+        return np.exp(self.lam[rows] * tau[:, None])
+
+    def block(self, seg: _Segment, rows: np.ndarray, tau0: np.ndarray) -> np.ndarray:
+        """|e| at tau0 + s h, s < _BLOCK, shape (M, _BLOCK) [m]."""
+        p = seg.phasor[rows] * self.phase(rows, tau0)[:, None, :]  # (M, 3, n)
+        coefficients = np.concatenate([p.real, -p.imag], axis=2).transpose(0, 2, 1)
+        e = np.matmul(self.table[rows], coefficients)  # (M, S, 3)
+        tau = tau0[:, None] + self.step[rows, None] * _OFFSETS
+        e += seg.qs0[rows, None, :] + seg.qs1[rows, None, :] * tau[:, :, None]
+        return np.sqrt(np.einsum("msi,msi->ms", e, e))
+
+    def at(self, seg: _Segment, rows: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """|e| at tau (M, K) [s] (any times): shape (M, K) [m]."""
+        z = np.exp(self.lam[rows, None, :] * tau[:, :, None])  # (M, K, n)
+        p = seg.phasor[rows]
+        e = np.matmul(z.real, p.real.transpose(0, 2, 1)) - np.matmul(
+            z.imag, p.imag.transpose(0, 2, 1)
+        )
+        e += seg.qs0[rows, None, :] + seg.qs1[rows, None, :] * tau[:, :, None]
+        return np.sqrt(np.einsum("mki,mki->mk", e, e))
+
+    def bound(self, seg: _Segment, rows: np.ndarray, tau: np.ndarray, end: float) -> np.ndarray:
+        """Upper bound of |e| over [tau, end] (M,) [m]: the larger quasi-static end (|qs| is
+        convex along the segment) plus the phasors' envelope at tau."""
+        start = np.linalg.norm(seg.qs0[rows] + seg.qs1[rows] * tau[:, None], axis=1)
+        stop = (
+            np.linalg.norm(seg.qs0[rows] + seg.qs1[rows] * end, axis=1)
+            if math.isfinite(end)
+            else start
+        )
+        envelope = np.sum(seg.amplitude[rows] * np.exp(-self.decay[rows] * tau[:, None]), axis=1)
+        return np.maximum(start, stop) + envelope
+
+
+@dataclass
+class _Maximum:
+    """Running maximum of |e| per configuration: value [m], where (segment, tau [s])."""
+
+    value: np.ndarray
+    tau: np.ndarray
+    segment: np.ndarray
+
+    @classmethod
+    def empty(cls, n_conf: int) -> _Maximum:
+        return cls(np.zeros(n_conf), np.zeros(n_conf), np.full(n_conf, -1))
+
+
+def _scan(sampler: _Sampler, seg: _Segment, index: int, end: float, best: _Maximum) -> None:
+    """Sample |e| on [0, end) for each configuration while its bound over the rest exceeds
+    its running maximum; update ``best`` in place."""
+    step = sampler.step
+    active = np.arange(step.shape[0])
+    start = np.zeros(step.shape[0])
+    while active.size:
+        tau0 = start[active]
+        live = (tau0 < end) & (sampler.bound(seg, active, tau0, end) > best.value[active])
+        active, tau0 = active[live], tau0[live]
+        if not active.size:
+            break
+        values = sampler.block(seg, active, tau0)
+        tau = tau0[:, None] + step[active, None] * _OFFSETS
+        values[tau >= end] = -1.0
+        j = np.argmax(values, axis=1)
+        top = values[np.arange(active.size), j]
+        better = top > best.value[active]
+        rows = active[better]
+        best.value[rows] = top[better]
+        best.tau[rows] = tau[better, j[better]]
+        best.segment[rows] = index
+        start[active] = tau0 + step[active] * _BLOCK
+
+
+def _refine(
+    sampler: _Sampler, segments: list[_Segment], best: _Maximum, limit: float
+) -> np.ndarray:
+    """The maxima refined between samples: golden-section search of the closed form on
+    [tau* - h, tau* + h] within its segment around each sampled maximum tau*; never below the
+    sample."""
+    out = best.value.copy()
+    for k, seg in enumerate(segments):
+        rows = np.flatnonzero((best.segment == k) & (best.value > 0))
+        if not rows.size:
+            continue
+        end = min(seg.duration, limit)
+        lo = np.maximum(best.tau[rows] - sampler.step[rows], 0.0)
+        hi = np.minimum(best.tau[rows] + sampler.step[rows], end)
+        a = hi - _GOLDEN * (hi - lo)
+        b = lo + _GOLDEN * (hi - lo)
+        f = sampler.at(seg, rows, np.stack([a, b], axis=1))
+        fa, fb = f[:, 0], f[:, 1]
+        for _ in range(_GOLDEN_STEPS):
+            left = fa > fb  # the maximum lies in [lo, b]
+            hi = np.where(left, b, hi)
+            lo = np.where(left, lo, a)
+            a_new = np.where(left, hi - _GOLDEN * (hi - lo), b)
+            b_new = np.where(left, a, lo + _GOLDEN * (hi - lo))
+            fx = sampler.at(seg, rows, np.where(left, a_new, b_new)[:, None])[:, 0]
+            fa, fb = np.where(left, fx, fb), np.where(left, fa, fx)
+            a, b = a_new, b_new
+        value = np.maximum(fa, fb)
+        better = value > out[rows]
+        out[rows[better]] = value[better]
+        best.tau[rows[better]] = np.where(fa > fb, a, b)[better]
+    return out
+
+
+def _check_inputs(
+    omega: np.ndarray, zeta: np.ndarray, forcing: np.ndarray, tool_modes: np.ndarray
+) -> None:
+    if omega.ndim != 2 or zeta.shape != omega.shape or forcing.shape != omega.shape:
+        raise MoveInputError(
+            f"omega, zeta and forcing must share one shape (N, n), got {omega.shape}, "
+            f"{zeta.shape}, {forcing.shape}"
+        )
+    if tool_modes.shape != (omega.shape[0], 3, omega.shape[1]):
+        raise MoveInputError(
+            f"tool_modes must have shape (N, 3, n) = {(omega.shape[0], 3, omega.shape[1])}, "
+            f"got {tool_modes.shape}"
+        )
+    if not (np.all(np.isfinite(omega)) and np.all(omega > 0)):
+        raise MoveInputError("natural frequencies must be finite and > 0 [rad/s]")
+    if not (np.all(zeta >= 0) and np.all(zeta < 1)):
+        raise MoveInputError("damping ratios must lie in [0, 1) (underdamped modes only)")
+
+
+def _event_phasors(
+    omega: np.ndarray, zeta: np.ndarray, forcing: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lambda, -f w_step, -f w_ramp), each (N, n) complex (module docstring)."""
+    root = np.sqrt(1.0 - zeta**2)
+    omega_d = omega * root
+    lam = -zeta * omega + 1j * omega_d
+    w_step = (-1.0 + 1j * zeta / root) / omega**2
+    w_ramp = 2.0 * zeta / omega**3 - 1j * (2.0 * zeta**2 - 1.0) / (omega**2 * omega_d)
+    return lam, -forcing * w_step, -forcing * w_ramp
+
+
+def modal_phasors(
+    omega_rad_s: np.ndarray, zeta: np.ndarray, forcing: np.ndarray, profile: MoveProfile
+) -> np.ndarray:
+    """Z_kn at each event time t_k (after event k), shape (K, ..., n) complex [kg^1/2 m]:
+    eta_n = quasi-static + Re(Z_kn exp(lambda_n (t - t_k))) until the next event."""
+    lam, c_step, c_ramp = _event_phasors(omega_rad_s, zeta, forcing)
+    times = profile.event_times_s
+    out = np.empty((times.size, *np.shape(omega_rad_s)), dtype=complex)
+    z = np.zeros(np.shape(omega_rad_s), dtype=complex)
+    for k in range(times.size):
+        if k:
+            z = z * np.exp(lam * (times[k] - times[k - 1]))
+        z = z + c_step * profile.steps_m_s2[k] + c_ramp * profile.ramps_m_s3[k]
+        out[k] = z
+    return out
+
+
+def _segment_kinematics(profile: MoveProfile) -> tuple[np.ndarray, np.ndarray]:
+    """Acceleration A_k just after each event and slope J_k on its segment, (K,) each."""
+    t = profile.event_times_s
+    dt = t[:, None] - t[None, :]
+    lower = np.tril(np.ones((t.size, t.size)))
+    accel = lower @ profile.steps_m_s2 + np.sum(lower * dt * profile.ramps_m_s3, axis=1)
+    slope = np.cumsum(profile.ramps_m_s3)
+    return accel, slope
+
+
+def modal_response(
+    omega_rad_s: np.ndarray,
+    zeta: np.ndarray,
+    forcing: np.ndarray,
+    profile: MoveProfile,
+    times_s: np.ndarray,
+) -> np.ndarray:
+    """eta_n(t), the exact modal coordinates of one configuration, shape (T, n) [kg^1/2 m].
+
+    Args:
+        omega_rad_s, zeta, forcing: Per mode, shape (n,) [rad/s, -, kg^1/2 m].
+        profile: The rail move.
+        times_s: Sample times, shape (T,) [s] (zero response before 0).
+    """
+    omega = np.asarray(omega_rad_s, float)
+    times = np.asarray(times_s, float)
+    phasors = modal_phasors(omega, zeta, forcing, profile)
+    lam = -zeta * omega + 1j * omega * np.sqrt(1.0 - zeta**2)
+    accel, slope = _segment_kinematics(profile)
+    k = np.searchsorted(profile.event_times_s, times, side="right") - 1
+    started = k >= 0
+    k = np.maximum(k, 0)
+    tau = times - profile.event_times_s[k]
+    ended = k == profile.event_times_s.size - 1
+    a = np.where(ended, 0.0, accel[k] + slope[k] * tau)
+    j = np.where(ended, 0.0, slope[k])
+    quasi = -forcing * (a[:, None] / omega**2 - 2.0 * zeta * j[:, None] / omega**3)
+    free = (phasors[k] * np.exp(lam * tau[:, None])).real
+    return np.where(started[:, None], quasi + free, 0.0)
+
+
+def move_figures(
+    omega_rad_s: np.ndarray,
+    zeta: np.ndarray,
+    forcing: np.ndarray,
+    tool_modes: np.ndarray,
+    profile: MoveProfile,
+    tolerance_m: float = DEFAULT_TOLERANCE_M,
+    after_s: float = DEFAULT_AFTER_S,
+) -> MoveFigures:
+    """Peak, residual, settling time and per-mode residual of a rail move at N configurations.
+
+    The one routine of ``railflex move`` and ``railflex map --method move`` (module docstring
+    for the closed form and the sampling). Each configuration is computed independently of
+    the others in the batch.
+
+    Args:
+        omega_rad_s: Natural frequencies, shape (N, n) [rad/s].
+        zeta: Damping ratios in [0, 1), shape (N, n).
+        forcing: f_n = phi_n^T M_ts, modal forcing per unit rail acceleration, (N, n)
+            [kg^1/2 m].
+        tool_modes: v_n = J_pos phi_n, shape (N, 3, n) [m per unit eta].
+        profile: The rail move (shaped or not).
+        tolerance_m: Tolerance band of the settling time [m], > 0.
+        after_s: Time watched after the end of the move [s], > 0.
+
+    Raises:
+        MoveInputError: Shapes that do not match, omega not > 0, zeta outside [0, 1),
+            tolerance or window not > 0.
+    """
+    omega = np.asarray(omega_rad_s, dtype=float)
+    zeta = np.asarray(zeta, dtype=float)
+    forcing = np.asarray(forcing, dtype=float)
+    tool_modes = np.asarray(tool_modes, dtype=float)
+    _check_inputs(omega, zeta, forcing, tool_modes)
+    for name, value in (("tolerance_m", tolerance_m), ("after_s", after_s)):
+        if not (math.isfinite(value) and value > 0):
+            raise MoveInputError(f"{name} = {value!r} must be finite and > 0")
+    n_conf = omega.shape[0]
+    omega_d = omega * np.sqrt(1.0 - zeta**2)
+    step = 2.0 * np.pi / omega_d.min(axis=1) / SAMPLES_PER_PERIOD
+    sampler = _Sampler(zeta * omega, omega_d, step)
+    phasors = modal_phasors(omega, zeta, forcing, profile)  # (K, N, n)
+    accel, slope = _segment_kinematics(profile)
+    q_accel = -np.einsum("nik,nk->ni", tool_modes, forcing / omega**2)
+    q_jerk = np.einsum("nik,nk->ni", tool_modes, 2.0 * zeta * forcing / omega**3)
+    times = profile.event_times_s
+    segments = [
+        _Segment(
+            qs0=q_accel * accel[k] + q_jerk * slope[k],
+            qs1=q_accel * slope[k],
+            phasor=tool_modes * phasors[k][:, None, :],
+            duration=float(times[k + 1] - times[k]),
+        )
+        for k in range(times.size - 1)
+    ]
+    peak = _Maximum.empty(n_conf)
+    for k, seg in enumerate(segments):
+        _scan(sampler, seg, k, seg.duration, peak)
+    peak_m = _refine(sampler, segments, peak, math.inf)
+    zero = np.zeros((n_conf, 3))
+    free = _Segment(zero, zero, tool_modes * phasors[-1][:, None, :], math.inf)
+    residual = _Maximum.empty(n_conf)
+    _scan(sampler, free, 0, after_s, residual)
+    residual_m = _refine(sampler, [free], residual, after_s)
+    settling = _settling(sampler, free, residual_m, residual.tau, tolerance_m, after_s)
+    return MoveFigures(peak_m, residual_m, settling, free.amplitude)
+
+
+def _envelope(sampler: _Sampler, amplitude: np.ndarray, rows: np.ndarray, tau: np.ndarray):
+    """B(tau) = sum_n |v_n Z_n| exp(-sigma_n tau) and dB/dtau, (M,) each."""
+    terms = amplitude[rows] * np.exp(-sampler.decay[rows] * tau[:, None])
+    return terms.sum(axis=1), -(terms * sampler.decay[rows]).sum(axis=1)
+
+
+def _settling(
+    sampler: _Sampler,
+    free: _Segment,
+    residual: np.ndarray,
+    res_tau: np.ndarray,
+    tolerance: float,
+    after: float,
+) -> np.ndarray:
+    """The settling time (:class:`MoveFigures`): from a time tau_s where the envelope B is
+    below the tolerance (Newton on ln B, convex), walk back in blocks of samples to the last
+    one at or above it, then regula falsi between it and the next sample."""
+    out = np.zeros(residual.shape[0])
+    rows = np.flatnonzero(residual >= tolerance)
+    if not rows.size:
+        return out
+    amplitude = free.amplitude
+    late = _envelope(sampler, amplitude, rows, np.full(rows.size, after))[0] >= tolerance
+    out[rows[late]] = np.nan
+    rows = rows[~late]
+    if not rows.size:
+        return out
+    step = sampler.step[rows]
+    tau = np.zeros(rows.size)
+    for _ in range(30):  # Newton on g = ln B - ln tol from the left: monotone, no overshoot
+        value, slope = _envelope(sampler, amplitude, rows, tau)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            move = np.where(slope < 0, -np.log(value / tolerance) * value / slope, 0.0)
+        tau = np.minimum(tau + np.maximum(move, 0.0), after)
+        if np.all(move <= 1e-3 * step):
+            break
+    top = np.minimum(tau + step, after)
+    unsure = _envelope(sampler, amplitude, rows, top)[0] >= tolerance
+    top[unsure] = after
+    found = np.full(rows.size, np.nan)
+    active = np.arange(rows.size)
+    while active.size:
+        r = rows[active]
+        low = top[active] - step[active] * (_BLOCK - 1)
+        values = sampler.block(free, r, np.maximum(low, 0.0))
+        tau_s = np.maximum(low, 0.0)[:, None] + step[active, None] * _OFFSETS
+        values[tau_s > top[active, None]] = -1.0
+        hit = values >= tolerance
+        any_hit = hit.any(axis=1)
+        last = _BLOCK - 1 - np.argmax(hit[:, ::-1], axis=1)
+        found[active[any_hit]] = tau_s[any_hit, last[any_hit]]
+        exhausted = ~any_hit & (low <= 0.0)
+        found[active[exhausted]] = res_tau[r[exhausted]]  # only the refined maximum reached it
+        top[active] = low - step[active]
+        active = active[~any_hit & ~exhausted]
+    lo = found
+    hi = found + step
+    f_lo = sampler.at(free, rows, lo[:, None])[:, 0] - tolerance
+    f_hi = sampler.at(free, rows, hi[:, None])[:, 0] - tolerance
+    for _ in range(12):  # Illinois regula falsi on |e| - tol: f_lo >= 0 > f_hi
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mid = np.where(f_lo > f_hi, hi - f_hi * (hi - lo) / (f_hi - f_lo), lo)
+        mid = np.clip(mid, lo, hi)
+        f_mid = sampler.at(free, rows, mid[:, None])[:, 0] - tolerance
+        above = f_mid >= 0
+        lo, f_lo = np.where(above, mid, lo), np.where(above, f_mid, f_lo)
+        f_lo = np.where(above, f_lo, 0.5 * f_lo)  # Illinois: halve the retained end
+        hi, f_hi = np.where(above, hi, mid), np.where(above, f_hi, f_mid)
+    out[rows] = np.where(np.abs(f_lo) < np.abs(f_hi), lo, hi)
+    return out
+
+
+# --- one configuration: modal data, figures and the time series ------------------------------
+
+
+def rail_joint(elastic: ElasticModel) -> int:
+    """q index of the rail in the rigid model: the first joint, prismatic, at the root.
+
+    Raises:
+        NoRailError: The robot's first joint is not prismatic (no rail to move).
+    """
+    rigid = elastic.robot.model
+    if rigid.njoints > 1 and elastic.robot.joint_kind(1) == "prismatic":
+        if int(rigid.parents[1]) == 0:
+            return int(rigid.idx_qs[1])
+    raise NoRailError(
+        f"{elastic.robot.name} has no prismatic rail as the first joint of its chain, so there "
+        "is no rail to move; mount it on one with --rail x|y|z"
+    )
+
+
+def rail_coupling(elastic: ElasticModel, q: np.ndarray) -> np.ndarray:
+    """M_ts, the inertia coupling the elastic coordinates to the rail, shape (n_e,)
+    [kg m per rad] (angle units, as M_tt).
+
+    Every body rides on the rail (a prismatic joint at the root, world axis u), so
+    M_ts = sum_b m_b J_lin,com_b,theta^T u: Pinocchio's generalised gravity with the gravity
+    vector set to -u.
+
+    Args:
+        q: Pinocchio configuration of the rigid robot (nq,).
+    """
+    rail_joint(elastic)
+    rigid = elastic.robot
+    axis_local = rigid.joint_axis(1)
+    model, data = elastic.model, elastic.data
+    q_aug = elastic.embed(q)
+    pin.forwardKinematics(model, data, q_aug)
+    jid = int(model.getJointId(rigid.model.names[1]))
+    axis = data.oMi[jid].rotation @ axis_local
+    saved = model.gravity.linear.copy()
+    try:
+        model.gravity.linear = -axis / np.linalg.norm(axis)
+        coupling = pin.computeGeneralizedGravity(model, data, q_aug)
+    finally:
+        model.gravity.linear = saved
+    return np.asarray(coupling[elastic.elastic_index] * elastic.coordinate_scale, dtype=float)
+
+
+@dataclass(frozen=True, eq=False)
+class MoveResult:
+    """A rail move at one configuration: the modal data, the figures and a time series.
+
+    Attributes:
+        positions: Joint positions (nv,) [rad, m].
+        profile: The move as driven (shaped when a shaper is given).
+        base_profile: The move asked for, before shaping.
+        shaper: The input shaper, or None.
+        damping: The damping used.
+        tolerance_m, after_s: Settling tolerance [m] and the window after the move [s].
+        omega_rad_s: Natural frequencies (n,) [rad/s] (analyze's).
+        damping_ratio: zeta_n (n,).
+        modes: Mass-normalised modes phi, (n_e, n).
+        rail_coupling: M_ts (n_e,) [kg m per rad].
+        forcing: f_n = phi_n^T M_ts (n,) [kg^1/2 m].
+        tool_modes: v_n = J_pos phi_n, (3, n) [m per unit eta].
+        figures: :class:`MoveFigures` of the driven move (N = 1).
+        unshaped: The figures of ``base_profile`` when a shaper is given, else None.
+        times_s: Samples of the time series (T,) [s], 0 to T_end + after_s.
+        rail_m, rail_velocity_m_s, rail_acceleration_m_s2: The profile at the samples (T,).
+        theta: Elastic deviations theta(t), (T, n_e) [rad].
+        error_m: First-order tool translation J_pos theta(t), (T, 3) [m].
+        rotation_error_rad: First-order tool rotation J_rot theta(t), (T, 3) [rad], world axes.
+    """
+
+    positions: np.ndarray
+    profile: MoveProfile
+    base_profile: MoveProfile
+    shaper: Shaper | None
+    damping: Damping
+    tolerance_m: float
+    after_s: float
+    omega_rad_s: np.ndarray
+    damping_ratio: np.ndarray
+    modes: np.ndarray
+    rail_coupling: np.ndarray
+    forcing: np.ndarray
+    tool_modes: np.ndarray
+    figures: MoveFigures
+    unshaped: MoveFigures | None
+    times_s: np.ndarray = field(repr=False)
+    rail_m: np.ndarray = field(repr=False)
+    rail_velocity_m_s: np.ndarray = field(repr=False)
+    rail_acceleration_m_s2: np.ndarray = field(repr=False)
+    theta: np.ndarray = field(repr=False)
+    error_m: np.ndarray = field(repr=False)
+    rotation_error_rad: np.ndarray = field(repr=False)
+
+    @property
+    def move_time_s(self) -> float:
+        """End of the driven move T_end [s]."""
+        return self.profile.move_time_s
+
+    @property
+    def peak_error_m(self) -> float:
+        return float(self.figures.peak_error_m[0])
+
+    @property
+    def residual_error_m(self) -> float:
+        return float(self.figures.residual_error_m[0])
+
+    @property
+    def settling_time_s(self) -> float:
+        """[s] after T_end; NaN when it does not settle within after_s."""
+        return float(self.figures.settling_time_s[0])
+
+    @property
+    def mode_residual_m(self) -> np.ndarray:
+        """Per mode the tool's free-vibration amplitude after the move (n,) [m]."""
+        return self.figures.mode_residual_m[0]
+
+    @property
+    def error_norm_m(self) -> np.ndarray:
+        """|e(t)| (T,) [m]."""
+        return np.linalg.norm(self.error_m, axis=1)
+
+
+def move_modal_data(
+    elastic: ElasticModel, positions: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(omega (n,), modes (n_e, n), M_ts (n_e,), f (n,), J_pos Phi (3, n), J (6, n_e)) at
+    joint positions (nv,) [rad, m]: analyze's eigenproblem (given J_e or M(q))."""
+    robot = elastic.robot
+    q = robot.q_from_positions(positions)
+    rail_joint(elastic)
+    _, mass = inertia_and_mass(elastic, q)
+    solution = solve_modes(elastic.spec.torsional_stiffness, mass)
+    coupling = rail_coupling(elastic, q)
+    forcing = solution.modes.T @ coupling
+    jac = elastic.elastic_jacobian(q)
+    return (
+        solution.omega_rad_s,
+        solution.modes,
+        coupling,
+        forcing,
+        jac[:3] @ solution.modes,
+        jac,
+    )
+
+
+def series_times(omega_d_min: float, end_s: float, max_samples: int = 200_000) -> np.ndarray:
+    """Sample times of a time series [s]: 0 to ``end_s`` at T_1 / 32 of the lowest damped
+    mode (fewer when that gives more than ``max_samples``), shape (T,)."""
+    step = 2.0 * np.pi / omega_d_min / SAMPLES_PER_PERIOD
+    count = min(math.ceil(end_s / step) + 1, max_samples)
+    return np.linspace(0.0, end_s, count)
+
+
+def rail_move(
+    elastic: ElasticModel,
+    q: np.ndarray,
+    profile: MoveProfile,
+    damping: Damping,
+    tolerance_m: float = DEFAULT_TOLERANCE_M,
+    after_s: float = DEFAULT_AFTER_S,
+    shaper: Shaper | None = None,
+) -> MoveResult:
+    """The rail move at one configuration (module docstring).
+
+    Args:
+        elastic: Robot and compliance; the robot's first joint must be a prismatic rail.
+        q: Joint positions (nv,) [rad, m], as :func:`railflex.error.analyze` takes them.
+        profile: The move asked for.
+        damping: Modal ratios or Rayleigh (:class:`~railflex.methods.damping.Damping`;
+            ``Damping.modal(DEFAULT_MOVE_ZETA)`` is the command's default).
+        tolerance_m: Settling tolerance [m].
+        after_s: Window after the move's end [s].
+        shaper: An input shaper (:class:`railflex.methods.shaper.Shaper`): the profile is
+            convolved with its impulses first; the unshaped figures are kept beside.
+
+    Raises:
+        NoRailError: No prismatic rail at the root.
+        SingularMassMatrixError: M_tt(q) singular.
+        OverdampedModeError: A mode with zeta >= 1.
+    """
+    positions = np.asarray(q, dtype=float)
+    omega, modes, coupling, forcing, tool_modes, jac = move_modal_data(elastic, positions)
+    zeta = damping_ratios(damping, omega)
+    driven = profile if shaper is None else shaped(profile, shaper)
+    one = (omega[None], zeta[None], forcing[None], tool_modes[None])
+    figures = move_figures(*one, driven, tolerance_m, after_s)
+    unshaped = None if shaper is None else move_figures(*one, profile, tolerance_m, after_s)
+    omega_d = omega * np.sqrt(1.0 - zeta**2)
+    times = series_times(float(omega_d.min()), driven.move_time_s + after_s)
+    eta = modal_response(omega, zeta, forcing, driven, times)
+    theta = eta @ modes.T
+    return MoveResult(
+        positions=positions,
+        profile=driven,
+        base_profile=profile,
+        shaper=shaper,
+        damping=damping,
+        tolerance_m=float(tolerance_m),
+        after_s=float(after_s),
+        omega_rad_s=omega,
+        damping_ratio=zeta,
+        modes=modes,
+        rail_coupling=coupling,
+        forcing=forcing,
+        tool_modes=tool_modes,
+        figures=figures,
+        unshaped=unshaped,
+        times_s=times,
+        rail_m=driven.position(times),
+        rail_velocity_m_s=driven.velocity(times),
+        rail_acceleration_m_s2=driven.acceleration(times),
+        theta=theta,
+        error_m=eta @ tool_modes.T,
+        rotation_error_rad=theta @ jac[3:].T,
+    )
