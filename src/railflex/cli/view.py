@@ -6,9 +6,12 @@ point to the deflected one. ``--map`` adds an error map (a parquet file of tool 
 error norms) as coloured points. The scene is served on localhost until Ctrl-C (or
 ``--duration``), or written to ``--html``.
 
+``--move DIST,VMAX,AMAX[,JERK]`` animates a rail move instead: the carriage travels, the ghost
+lags and rings with its dynamic deviations exaggerated, time slowed down ``--slowdown`` times.
+
 This module parses and prints: the deflection is :func:`railflex.analyze`, the motion
-:func:`railflex.error.free_vibration.oscillation`, the map
-:func:`railflex.errormap.summary.read_tool_errors`, the drawing :mod:`railflex.viewer`.
+:func:`railflex.error.free_vibration.oscillation` or :func:`railflex.error.move.rail_move`, the
+map :func:`railflex.errormap.summary.read_tool_errors`, the drawing :mod:`railflex.viewer`.
 """
 
 from __future__ import annotations
@@ -17,7 +20,10 @@ import argparse
 import math
 import time
 import webbrowser
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,9 +37,23 @@ from railflex.cli.common import (
     parse_positions,
     robot_from_args,
 )
+from railflex.error.move import DEFAULT_MOVE_ZETA
 from railflex.errormap.summary import TOOL_ERROR_COLUMNS, ToolErrors, read_tool_errors
-from railflex.exceptions import ParameterError
+from railflex.exceptions import ParameterError, RailflexError
+from railflex.methods.damping import Damping
+from railflex.methods.shaper import SHAPERS
 from railflex.viewer.exaggeration import AUTO_EXAGGERATION_FRACTION
+from railflex.viewer.move_animation import (
+    DEFAULT_SLOWDOWN,
+    MAX_FRAMES,
+    MOVE_AFTER_S,
+    PLAYBACK_FPS,
+)
+
+if TYPE_CHECKING:
+    from railflex.compliance import ElasticModel
+    from railflex.methods.profile import MoveProfile
+    from railflex.viewer import DrawnRobot, SceneView
 
 #: Frames of --animate and --mode, and the playback time between two of them [s].
 ANIMATION_FRAMES = 120
@@ -60,9 +80,42 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     motion.add_argument(
         "--mode", type=int, metavar="N", help="play mode shape N (1 = lowest) oscillating"
     )
+    motion.add_argument(
+        "--move",
+        metavar="DIST,VMAX,AMAX[,JERK]",
+        help="play a rail move from --q [m, m/s, m/s^2, m/s^3]: the carriage travels, the ghost "
+        "lags and rings (its dynamic deviations multiplied by --scale, default auto: the peak "
+        f"tool error drawn at {AUTO_EXAGGERATION_FRACTION * 100:.0f}%% of the robot's size)",
+    )
+    parser.add_argument(
+        "--slowdown",
+        metavar="F",
+        help=f"--move: play time slowed down F > 0 times (default {DEFAULT_SLOWDOWN:g}: a "
+        f"150 Hz mode plays at {150 / DEFAULT_SLOWDOWN:g} Hz; at most {MAX_FRAMES} frames, "
+        f"{PLAYBACK_FPS:g} per second)",
+    )
+    parser.add_argument(
+        "--damping",
+        metavar="ZETA[,ZETA2,...]",
+        help=f"--move: modal damping ratios in [0, 1), one for all modes or one per mode "
+        f"(default {DEFAULT_MOVE_ZETA:g})",
+    )
+    parser.add_argument(
+        "--shaper",
+        choices=SHAPERS,
+        help="--move: shape the rail command with this input shaper, designed on the lowest "
+        "mode at --q (default none)",
+    )
+    parser.add_argument(
+        "--after",
+        metavar="S",
+        help=f"--move: time shown after the move's end [s] (default {MOVE_AFTER_S:g})",
+    )
     add_q_argument(parser)
     parser.add_argument(
         "--scale",
+        "--exaggerate",
+        dest="scale",
         metavar="S",
         default="auto",
         help="multiply the deflection by S > 0 to see it (default auto: the tool's deflection "
@@ -94,11 +147,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from railflex import viewer
-    from railflex.error import analyze
-    from railflex.error.free_vibration import ModeNotFound, oscillation
 
     exaggeration = None if args.scale == "auto" else parse_positive(args.scale, "--scale")
     duration = None if args.duration is None else parse_positive(args.duration, "--duration")
+    move_options = parse_move_options(args)
     html_path = None if args.html is None else viewer.check_writable(args.html)
     error_map = None if args.map is None else read_error_map(args.map)
 
@@ -106,6 +158,47 @@ def run(args: argparse.Namespace) -> int:
     positions = parse_positions(args.q, robot)
     nominal = viewer.DrawnRobot.from_robot(robot, robot.q_from_positions(positions))
     elastic = elastic_from_args(args, robot)
+    if move_options is not None:
+        view, write = _move_view(
+            move_options, nominal, elastic, positions, exaggeration, html_path is None
+        )
+    else:
+        view = _deflection_view(args, nominal, elastic, positions, exaggeration, html_path is None)
+        write = view.write_html
+    try:
+        if error_map is not None:
+            print(view.show_point_cloud(error_map.positions_m, error_map.error_norm_m).text)
+        if html_path is not None:
+            write(html_path)
+            print(f"wrote {html_path}")
+            return 0
+        if view.port_note:
+            print(f"note: {view.port_note}")
+        print(f"view at {view.url}")
+        if not args.no_browser and not webbrowser.open(view.url, new=2):
+            print("(no browser could be opened; open the address above)")
+        _serve(duration)
+    except KeyboardInterrupt:
+        print("stopped")
+    finally:
+        view.close()
+    return 0
+
+
+def _deflection_view(
+    args: argparse.Namespace,
+    nominal: DrawnRobot,
+    elastic: ElasticModel,
+    positions: np.ndarray,
+    exaggeration: float | None,
+    open_server: bool,
+) -> SceneView:
+    """The static deflection (or its free vibration, or a mode) on the ghost; printed."""
+    from railflex import viewer
+    from railflex.error import analyze
+    from railflex.error.free_vibration import ModeNotFound, oscillation
+
+    robot = elastic.robot
     result = analyze(elastic, positions, args.method, load_n=parse_load(args.load, args.method))
     rest = viewer.DrawnRobot(elastic.model, elastic.visual_model, elastic.embed(nominal.q))
     if exaggeration is None:
@@ -126,15 +219,13 @@ def run(args: argparse.Namespace) -> int:
             rest.model, rest.q, elastic.embed(nominal.q, result.dtheta_rad), exaggeration
         )
     ghost = viewer.DrawnRobot(rest.model, rest.visual_model, q_deflected)
-    ghost_tool = robot.tool_frame
-
     view = viewer.SceneView(
         nominal,
         ghost,
         robot.tool_frame,
-        ghost_tool,
+        robot.tool_frame,
         exaggeration=exaggeration,
-        open_server=html_path is None,
+        open_server=open_server,
         tool_error_m=result.error.position_m,
     )
     try:
@@ -152,23 +243,119 @@ def run(args: argparse.Namespace) -> int:
                 f"error {error_um:.4g} µm at {robot.tool_frame!r}, "
                 f"deflection drawn x {exaggeration:g}"
             )
-        if error_map is not None:
-            print(view.show_point_cloud(error_map.positions_m, error_map.error_norm_m).text)
-        if html_path is not None:
-            view.write_html(html_path)
-            print(f"wrote {html_path}")
-            return 0
-        if view.port_note:
-            print(f"note: {view.port_note}")
-        print(f"view at {view.url}")
-        if not args.no_browser and not webbrowser.open(view.url, new=2):
-            print("(no browser could be opened; open the address above)")
-        _serve(duration)
-    except KeyboardInterrupt:
-        print("stopped")
-    finally:
+    except BaseException:
         view.close()
-    return 0
+        raise
+    return view
+
+
+@dataclass(frozen=True)
+class MoveOptions:
+    """What ``--move`` and its options ask for (SI units)."""
+
+    profile: MoveProfile
+    damping: Damping
+    shaper: str
+    slowdown: float
+    after_s: float
+
+
+def parse_move_options(args: argparse.Namespace) -> MoveOptions | None:
+    """``--move`` and the options that go with it; None without ``--move``."""
+    from railflex.cli.analyze import parse_damping
+    from railflex.methods.profile import parse_move
+
+    given = [
+        f"--{name}" for name in ("slowdown", "damping", "shaper", "after") if getattr(args, name)
+    ]
+    if args.move is None:
+        if given:
+            raise RailflexError(f"{', '.join(given)} go with --move DIST,VMAX,AMAX[,JERK] only")
+        return None
+    for flag, value in (("--map", args.map), ("--load", args.load)):
+        if value is not None:
+            raise RailflexError(f"{flag} and --move do not go together; give one of them")
+    profile = parse_move(args.move)
+    damping = parse_damping(args.damping, None) or Damping.modal(DEFAULT_MOVE_ZETA)
+    slowdown = DEFAULT_SLOWDOWN if args.slowdown is None else args.slowdown
+    after = MOVE_AFTER_S if args.after is None else args.after
+    return MoveOptions(
+        profile=profile,
+        damping=damping,
+        shaper=args.shaper or "none",
+        slowdown=parse_positive(str(slowdown), "--slowdown"),
+        after_s=parse_positive(str(after), "--after"),
+    )
+
+
+def _move_view(
+    options: MoveOptions,
+    nominal: DrawnRobot,
+    elastic: ElasticModel,
+    positions: np.ndarray,
+    exaggeration: float | None,
+    open_server: bool,
+) -> tuple[SceneView, Callable[[Path], Path]]:
+    """The rail move on the robot and its ghost, and how to write its page; printed."""
+    from railflex import viewer
+    from railflex.error.move import move_modal_data, rail_joint, rail_move
+    from railflex.methods.damping import damping_ratios
+    from railflex.methods.shaper import design_shaper
+    from railflex.viewer.move_animation import move_frames, move_scene, write_move_html
+
+    robot = elastic.robot
+    shaper = None
+    if options.shaper != "none":
+        omega = move_modal_data(elastic, positions)[0]
+        zeta = damping_ratios(options.damping, omega)
+        shaper = design_shaper(options.shaper, float(omega[0]), float(zeta[0]))
+    move = rail_move(
+        elastic, positions, options.profile, options.damping, after_s=options.after_s, shaper=shaper
+    )
+    qs = np.repeat(nominal.q[None], len(move.times_s), axis=0)
+    qs[:, rail_joint(elastic)] += move.rail_m
+    if exaggeration is None:
+        exaggeration = viewer.auto_exaggeration(robot, move.peak_error_m)
+    frames = move_frames(
+        elastic,
+        move.times_s,
+        qs,
+        move.theta,
+        exaggeration,
+        options.slowdown,
+        tool_error_m=move.error_m,
+    )
+    view = move_scene(nominal, elastic, robot.tool_frame, frames, open_server=open_server)
+    f1_hz = float(move.omega_rad_s[0]) / (2 * np.pi)
+    shaped = (
+        "" if shaper is None else f", shaped by {options.shaper} (+{shaper.delay_s * 1e3:.3g} ms)"
+    )
+    settling = move.settling_time_s
+    if not np.isfinite(settling):
+        settles = f"does not settle within {move.after_s:g} s"
+    elif settling == 0:
+        settles = "within the tolerance at the move's end"
+    else:
+        settles = f"settles {settling * 1e3:.4g} ms after the move's end"
+    figures = (
+        f"peak tool error {move.peak_error_m * 1e6:.4g} µm, residual "
+        f"{move.residual_error_m * 1e6:.4g} µm, tolerance {move.tolerance_m * 1e6:g} µm: "
+        f"{settles}"
+    )
+    print(f"{robot.name}: rail move {options.profile.describe()}{shaped}")
+    print(f"  {figures}")
+    print(
+        f"playing the move on the ghost: {frames.count} frames over {frames.times_s[-1]:.4g} s "
+        f"(the move and {options.after_s:g} s after), deflection drawn x {exaggeration:g}, "
+        f"slowed down {options.slowdown:g} times: the {f1_hz:.4g} Hz mode plays at "
+        f"{f1_hz / options.slowdown:.3g} Hz with {frames.frames_per_period(f1_hz):.3g} frames "
+        f"per period, {frames.playback_s:.3g} s per play"
+    )
+
+    def write(path: Path) -> Path:
+        return write_move_html(view, path, frames, f1_hz, notes=[figures])
+
+    return view, write
 
 
 def _serve(duration_s: float | None) -> None:
