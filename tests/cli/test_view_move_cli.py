@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import umsgpack
-from cli_cases import run_cli, run_error
+from cli_cases import run_cli, run_error, run_json
 from viewer_cases import RAIL_ARM_Q, zmqserver_children
 
 from railflex.compliance import ElasticModel, preset
@@ -134,6 +134,17 @@ def test_view_move_with_shaper(capsys: pytest.CaptureFixture[str], tmp_path: Pat
     assert residual(out) < 0.5 * residual(plain)
 
 
+def test_view_move_shaper_on_two_modes(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    """ZV on the two lowest modes (``railflex analyze``'s frequencies at --q): the two shapers
+    convolved, so their delays, half of each damped period, add."""
+    omega = run_json(capsys, "analyze", "--q", Q)["omega_rad_s"]
+    out, _ = _view(
+        capsys, tmp_path / "zv2.html", "--slowdown", "2", "--shaper", "zv", "--shaper-modes", "2"
+    )
+    delay_s = sum(np.pi / (w * np.sqrt(1 - 0.02**2)) for w in omega[:2])
+    assert f"shaped by zv (+{delay_s * 1e3:.3g} ms)" in out
+
+
 def test_view_move_serves_the_scene(capsys: pytest.CaptureFixture[str]) -> None:
     before = set(zmqserver_children())
     out = run_cli(
@@ -159,6 +170,15 @@ def test_view_move_serves_the_scene(capsys: pytest.CaptureFixture[str]) -> None:
         (["--slowdown", "10"], "--slowdown go with --move"),
         (["--shaper", "zv", "--damping", "0.05"], "--damping, --shaper go with --move"),
         (["--move", MOVE, "--load", "0,0,-10"], "--load and --move do not go together"),
+        (["--move", MOVE, "--shaper-modes", "2"], "--shaper-modes goes with --shaper"),
+        (
+            ["--move", MOVE, "--shaper", "zvd", "--shaper-modes", "0"],
+            "--shaper-modes must be 1 to 7",
+        ),
+        (
+            ["--move", MOVE, "--shaper", "zvd", "--shaper-modes", "8"],
+            "--shaper-modes must be 1 to 7",
+        ),
     ],
 )
 def test_view_move_bad_input_exits_2(

@@ -107,6 +107,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "mode at --q (default none)",
     )
     parser.add_argument(
+        "--shaper-modes",
+        type=int,
+        metavar="N",
+        help="--move --shaper: design on the N lowest modes, their shapers convolved (default 1)",
+    )
+    parser.add_argument(
         "--after",
         metavar="S",
         help=f"--move: time shown after the move's end [s] (default {MOVE_AFTER_S:g})",
@@ -256,6 +262,7 @@ class MoveOptions:
     profile: MoveProfile
     damping: Damping
     shaper: str
+    shaper_modes: int
     slowdown: float
     after_s: float
 
@@ -266,7 +273,9 @@ def parse_move_options(args: argparse.Namespace) -> MoveOptions | None:
     from railflex.methods.profile import parse_move
 
     given = [
-        f"--{name}" for name in ("slowdown", "damping", "shaper", "after") if getattr(args, name)
+        f"--{name.replace('_', '-')}"
+        for name in ("slowdown", "damping", "shaper", "shaper_modes", "after")
+        if getattr(args, name) is not None
     ]
     if args.move is None:
         if given:
@@ -275,6 +284,8 @@ def parse_move_options(args: argparse.Namespace) -> MoveOptions | None:
     for flag, value in (("--map", args.map), ("--load", args.load)):
         if value is not None:
             raise RailflexError(f"{flag} and --move do not go together; give one of them")
+    if args.shaper_modes is not None and args.shaper in (None, "none"):
+        raise RailflexError("--shaper-modes goes with --shaper zv|zvd|ei")
     profile = parse_move(args.move)
     damping = parse_damping(args.damping, None) or Damping.modal(DEFAULT_MOVE_ZETA)
     slowdown = DEFAULT_SLOWDOWN if args.slowdown is None else args.slowdown
@@ -283,6 +294,7 @@ def parse_move_options(args: argparse.Namespace) -> MoveOptions | None:
         profile=profile,
         damping=damping,
         shaper=args.shaper or "none",
+        shaper_modes=1 if args.shaper_modes is None else args.shaper_modes,
         slowdown=parse_positive(str(slowdown), "--slowdown"),
         after_s=parse_positive(str(after), "--after"),
     )
@@ -308,7 +320,10 @@ def _move_view(
     if options.shaper != "none":
         omega = move_modal_data(elastic, positions)[0]
         zeta = damping_ratios(options.damping, omega)
-        shaper = design_shaper(options.shaper, float(omega[0]), float(zeta[0]))
+        n = options.shaper_modes
+        if not 1 <= n <= len(omega):
+            raise RailflexError(f"--shaper-modes must be 1 to {len(omega)} (the modes), got {n}")
+        shaper = design_shaper(options.shaper, omega[:n], zeta[:n])
     move = rail_move(
         elastic, positions, options.profile, options.damping, after_s=options.after_s, shaper=shaper
     )
