@@ -465,6 +465,8 @@ def test_bad_frequencies_for_residual_and_band_are_refused():
         band_width(shaper, 0.0, 0.0)
     with pytest.raises(ShaperError, match=r"level 0.0 is outside \(0, 1\)"):
         band_width(shaper, OMEGA, 0.0, level=0.0)
+    with pytest.raises(ShaperError, match=r"level 'five' is outside \(0, 1\)"):
+        band_width(shaper, OMEGA, 0.0, level="five")  # type: ignore[arg-type]
     with pytest.raises(ShaperError, match=r"ratios .* finite and >= 0"):
         sensitivity_curve(shaper, OMEGA, 0.0, np.array([-1.0]))
 

@@ -424,9 +424,13 @@ def band_width(
     shaper's hump, which touches V_tol at r = 1, inside the band."""
     w0 = _check_omega(omega_design_rad_s)
     z = _check_zeta(zeta)
-    if not (math.isfinite(level) and 0.0 < level < 1.0):
+    try:
+        lvl = float(level)
+    except (TypeError, ValueError):
+        lvl = math.nan
+    if not (math.isfinite(lvl) and 0.0 < lvl < 1.0):
         raise ShaperError(f"vibration level {level!r} is outside (0, 1); give e.g. 0.05 (5 %)")
-    limit = level * (1.0 + 1e-9)
+    limit = lvl * (1.0 + 1e-9)
 
     def excess(r: np.ndarray) -> np.ndarray:
         return residual_vibration(shaper, r * w0, z) - limit
