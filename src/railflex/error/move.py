@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -524,6 +524,7 @@ class MoveResult:
     """A rail move at one configuration: the modal data, the figures and a time series.
 
     Attributes:
+        elastic_name: The robot's name.
         positions: Joint positions (nv,) [rad, m].
         profile: The move as driven (shaped when a shaper is given).
         base_profile: The move asked for, before shaping.
@@ -545,6 +546,7 @@ class MoveResult:
         rotation_error_rad: First-order tool rotation J_rot theta(t), (T, 3) [rad], world axes.
     """
 
+    elastic_name: str
     positions: np.ndarray
     profile: MoveProfile
     base_profile: MoveProfile
@@ -595,6 +597,78 @@ class MoveResult:
     def error_norm_m(self) -> np.ndarray:
         """|e(t)| (T,) [m]."""
         return np.linalg.norm(self.error_m, axis=1)
+
+    @property
+    def shaper_band_5pct(self) -> float | None:
+        """Width [-] in omega / omega_design of the shaper's band of residual vibration <= 5 %
+        about the lowest mode (:func:`railflex.methods.shaper.band_width`), None unshaped."""
+        if self.shaper is None:
+            return None
+        from railflex.methods.shaper import band_width
+
+        return band_width(self.shaper, float(self.omega_rad_s[0]), float(self.damping_ratio[0]))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Machine-readable result; keys carry their units, NaN (never settles) is None."""
+        out: dict[str, Any] = {
+            "robot": self.elastic_name,
+            "q": self.positions.tolist(),
+            "profile": self.base_profile.kind,
+            "distance_m": self.base_profile.distance_m,
+            "vmax_m_s": self.base_profile.vmax_m_s,
+            "amax_m_s2": self.base_profile.amax_m_s2,
+            "jerk_m_s3": self.base_profile.jerk_m_s3,
+            "after_s": self.after_s,
+            "tolerance_m": self.tolerance_m,
+            "damping": self.damping.to_dict(),
+            "damping_ratio": self.damping_ratio.tolist(),
+            "omega_rad_s": self.omega_rad_s.tolist(),
+            "forcing": self.forcing.tolist(),
+            "shaper": "none" if self.shaper is None else self.shaper.kind,
+            "shaper_delay_s": 0.0 if self.shaper is None else float(self.shaper.delay_s),
+            "shaper_band_5pct": _finite(self.shaper_band_5pct),
+        }
+        out.update(figures_dict(self.figures, self.profile.move_time_s))
+        if self.unshaped is not None:
+            out["unshaped"] = figures_dict(self.unshaped, self.base_profile.move_time_s)
+        return out
+
+
+def _finite(value: float | None) -> float | None:
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def figures_dict(figures: MoveFigures, move_time_s: float, row: int = 0) -> dict[str, Any]:
+    """One configuration's figures as JSON values: ``move_time_s``, ``peak_error_m``,
+    ``residual_error_m``, ``settling_time_s`` (None: not within the window) [s, m] and
+    ``mode_residual_m`` (per mode) [m]."""
+    return {
+        "move_time_s": float(move_time_s),
+        "peak_error_m": float(figures.peak_error_m[row]),
+        "residual_error_m": float(figures.residual_error_m[row]),
+        "settling_time_s": _finite(float(figures.settling_time_s[row])),
+        "mode_residual_m": figures.mode_residual_m[row].tolist(),
+    }
+
+
+def design_move_shaper(
+    kind: str, omega_rad_s: np.ndarray, zeta: np.ndarray, modes: int = 1, ei_tolerance: float = 0.05
+) -> Shaper:
+    """The input shaper ``kind`` (``none``, ``zv``, ``zvd``, ``ei``) for the lowest ``modes``
+    modes (frequencies [rad/s] and ratios, ascending), convolved when more than one.
+
+    Raises:
+        MoveInputError: ``modes`` not within 1..n.
+        ShaperError: As :func:`railflex.methods.shaper.design_shaper`.
+    """
+    from railflex.methods.shaper import design_shaper
+
+    n = len(omega_rad_s)
+    if not 1 <= modes <= n:
+        raise MoveInputError(f"--shaper-modes {modes} is not within 1..{n} (the model's modes)")
+    return design_shaper(
+        kind, np.asarray(omega_rad_s[:modes]), np.asarray(zeta[:modes]), ei_tolerance
+    )
 
 
 def move_modal_data(
@@ -667,6 +741,7 @@ def rail_move(
     eta = modal_response(omega, zeta, forcing, driven, times)
     theta = eta @ modes.T
     return MoveResult(
+        elastic_name=elastic.robot.name,
         positions=positions,
         profile=driven,
         base_profile=profile,
