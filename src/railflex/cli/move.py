@@ -134,11 +134,14 @@ def run(args: argparse.Namespace) -> int:
             f"--method {args.method} does not apply: a rail move is the modal response "
             "(drop --method)"
         )
-    robot = robot_from_args(args)
-    positions = parse_positions(args.q, robot)
     profile = parse_profile(args)
     _check_window(args.tolerance, args.after)
     damping = parse_damping(args.damping, args.rayleigh) or Damping.modal(DEFAULT_MOVE_ZETA)
+    for flag, path in (("--plot", args.plot), ("--shaper-plot", args.shaper_plot)):
+        if path is not None and not str(path).lower().endswith(".png"):
+            raise RailflexError(f"{flag} {path!r}: the plot is a PNG; name it FILE.png")
+    robot = robot_from_args(args)
+    positions = parse_positions(args.q, robot)
     elastic = elastic_from_args(args, robot)
     shaper = None
     if args.shaper != "none" or args.shaper_plot is not None:
