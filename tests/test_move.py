@@ -174,16 +174,24 @@ def test_modal_response_against_solve_ivp(profile, zeta):
     np.testing.assert_allclose(eta[:, 0], ref[0], atol=1e-8 * np.abs(ref[0]).max())
 
 
-def test_figures_of_one_damped_mode_against_dense_solve_ivp():
-    omega, f, zeta = 600.0, 0.9, 0.04
-    profile = scurve(0.08, 1.0, 6.0, 400.0)
+@pytest.mark.parametrize(
+    "profile, zeta",
+    # the second one ramps its acceleration all the time (neither amax nor vmax reached), and
+    # damps hard: the quasi-static term 2 zeta jerk / omega^3 shows
+    [(scurve(0.08, 1.0, 6.0, 400.0), 0.04), (scurve(0.002, 1.0, 5.0, 100.0), 0.3)],
+    ids=["scurve", "scurve_ramps_only"],
+)
+def test_figures_of_one_damped_mode_against_dense_solve_ivp(profile, zeta):
+    omega, f = 600.0, 0.9
     v = np.array([[1e-3], [2e-3], [0.0]])  # the tool's image of the mode (3, 1)
 
     def rhs(t, y, accel):
         return [y[1], -2 * zeta * omega * y[1] - omega**2 * y[0] - f * accel]
 
     end, after = profile.move_time_s, 0.3
-    t = np.linspace(0, end + after, 100_001)
+    t = np.unique(
+        np.concatenate([np.linspace(0, end, 30_001), np.linspace(end, end + after, 70_001)])
+    )
     eta = integrate_pieces(rhs, [0.0, 0.0], profile, t, method="DOP853", rtol=1e-11, atol=1e-16)[0]
     e = np.abs(eta) * np.linalg.norm(v)
     during, later = t <= end, t >= end
@@ -192,7 +200,7 @@ def test_figures_of_one_damped_mode_against_dense_solve_ivp():
     fig = move_figures([[omega]], [[zeta]], [[f]], v[None], profile, tolerance, after)
     np.testing.assert_allclose(fig.peak_error_m, [e[during].max()], rtol=1e-6)
     np.testing.assert_allclose(fig.residual_error_m, [e[later].max()], rtol=1e-6)
-    np.testing.assert_allclose(fig.settling_time_s, [last], atol=2 * (t[1] - t[0]))
+    np.testing.assert_allclose(fig.settling_time_s, [last], atol=2 * after / 70_000)
 
 
 def physical_damping_matrix(kind, m_tt, kappa):
