@@ -145,6 +145,43 @@ def test_view_move_shaper_on_two_modes(capsys: pytest.CaptureFixture[str], tmp_p
     assert f"shaped by zv (+{delay_s * 1e3:.3g} ms)" in out
 
 
+def test_view_move_is_railflex_move(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    """The view plays the move ``railflex move`` reports: same peak and residual, here with
+    Rayleigh damping and an S-curve."""
+    figures = run_json(
+        capsys,
+        "move",
+        "--q",
+        Q,
+        "--distance",
+        "0.3",
+        "--vmax",
+        "0.8",
+        "--amax",
+        "4",
+        "--jerk",
+        "200",
+        "--rayleigh",
+        "20,1e-5",
+    )
+    out = run_cli(
+        capsys,
+        "view",
+        "--q",
+        Q,
+        "--move",
+        "0.3,0.8,4,200",
+        "--rayleigh",
+        "20,1e-5",
+        "--slowdown",
+        "2",
+        "--html",
+        str(tmp_path / "s.html"),
+    )
+    assert f"peak tool error {figures['peak_error_m'] * 1e6:.4g} µm" in out
+    assert f"residual {figures['residual_error_m'] * 1e6:.4g} µm" in out
+
+
 def test_view_move_serves_the_scene(capsys: pytest.CaptureFixture[str]) -> None:
     before = set(zmqserver_children())
     out = run_cli(
@@ -173,12 +210,16 @@ def test_view_move_serves_the_scene(capsys: pytest.CaptureFixture[str]) -> None:
         (["--move", MOVE, "--shaper-modes", "2"], "--shaper-modes goes with --shaper"),
         (
             ["--move", MOVE, "--shaper", "zvd", "--shaper-modes", "0"],
-            "--shaper-modes must be 1 to 7",
+            "--shaper-modes 0 is not within 1..7",
         ),
         (
             ["--move", MOVE, "--shaper", "zvd", "--shaper-modes", "8"],
-            "--shaper-modes must be 1 to 7",
+            "--shaper-modes 8 is not within 1..7",
         ),
+        (["--move", MOVE, "--damping", "0.02", "--rayleigh", "0,1e-6"], "not both"),
+        (["--move", MOVE, "--rayleigh", "1"], "--rayleigh takes two numbers"),
+        (["--move", MOVE, "--method", "paper"], "--method paper does not apply to --move"),
+        (["--rayleigh", "0,1e-6"], "--rayleigh go with --move"),
     ],
 )
 def test_view_move_bad_input_exits_2(

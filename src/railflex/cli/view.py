@@ -101,6 +101,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         f"(default {DEFAULT_MOVE_ZETA:g})",
     )
     parser.add_argument(
+        "--rayleigh",
+        metavar="ALPHA,BETA",
+        help="--move: Rayleigh damping D = alpha M + beta K [1/s, s], instead of --damping",
+    )
+    parser.add_argument(
         "--shaper",
         choices=SHAPERS,
         help="--move: shape the rail command with this input shaper, designed on the lowest "
@@ -274,7 +279,7 @@ def parse_move_options(args: argparse.Namespace) -> MoveOptions | None:
 
     given = [
         f"--{name.replace('_', '-')}"
-        for name in ("slowdown", "damping", "shaper", "shaper_modes", "after")
+        for name in ("slowdown", "damping", "rayleigh", "shaper", "shaper_modes", "after")
         if getattr(args, name) is not None
     ]
     if args.move is None:
@@ -287,7 +292,12 @@ def parse_move_options(args: argparse.Namespace) -> MoveOptions | None:
     if args.shaper_modes is not None and args.shaper in (None, "none"):
         raise RailflexError("--shaper-modes goes with --shaper zv|zvd|ei")
     profile = parse_move(args.move)
-    damping = parse_damping(args.damping, None) or Damping.modal(DEFAULT_MOVE_ZETA)
+    if args.method != "modal":
+        raise RailflexError(
+            f"--method {args.method} does not apply to --move: a rail move is the modal "
+            "response (drop --method)"
+        )
+    damping = parse_damping(args.damping, args.rayleigh) or Damping.modal(DEFAULT_MOVE_ZETA)
     slowdown = DEFAULT_SLOWDOWN if args.slowdown is None else args.slowdown
     after = MOVE_AFTER_S if args.after is None else args.after
     return MoveOptions(
@@ -310,9 +320,8 @@ def _move_view(
 ) -> tuple[SceneView, Callable[[Path], Path]]:
     """The rail move on the robot and its ghost, and how to write its page; printed."""
     from railflex import viewer
-    from railflex.error.move import move_modal_data, rail_joint, rail_move
+    from railflex.error.move import design_move_shaper, move_modal_data, rail_joint, rail_move
     from railflex.methods.damping import damping_ratios
-    from railflex.methods.shaper import design_shaper
     from railflex.viewer.move_animation import move_frames, move_scene, write_move_html
 
     robot = elastic.robot
@@ -320,10 +329,7 @@ def _move_view(
     if options.shaper != "none":
         omega = move_modal_data(elastic, positions)[0]
         zeta = damping_ratios(options.damping, omega)
-        n = options.shaper_modes
-        if not 1 <= n <= len(omega):
-            raise RailflexError(f"--shaper-modes must be 1 to {len(omega)} (the modes), got {n}")
-        shaper = design_shaper(options.shaper, omega[:n], zeta[:n])
+        shaper = design_move_shaper(options.shaper, omega, zeta, options.shaper_modes)
     move = rail_move(
         elastic, positions, options.profile, options.damping, after_s=options.after_s, shaper=shaper
     )
