@@ -4,13 +4,16 @@
 from railflex.error.analysis import Analysis, ToolError, analyze, tool_error
 from railflex.error.batch import BATCH_COLUMNS, evaluate_batch
 from railflex.error.budget import ErrorBudget, element_group, error_budget
+from railflex.error.compensation import Compensation, compensate
 
 __all__ = [
     "BATCH_COLUMNS",
     "Analysis",
+    "Compensation",
     "ErrorBudget",
     "ToolError",
     "analyze",
+    "compensate",
     "element_group",
     "error_budget",
     "evaluate_batch",
