@@ -16,10 +16,10 @@ from railflex.exceptions import RailflexError
 
 
 def _commands() -> list[ModuleType]:
-    from railflex.cli import analyze, fk, influence, info, optimize, report, sweep, view
+    from railflex.cli import analyze, compensate, fk, influence, info, optimize, report, sweep, view
     from railflex.cli import map as map_command
 
-    return [info, fk, analyze, sweep, influence, optimize, report, map_command, view]
+    return [info, fk, analyze, sweep, influence, optimize, report, map_command, view, compensate]
 
 
 def one_line(message: str) -> str:

@@ -24,6 +24,7 @@ never clipped.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -155,8 +156,8 @@ class Compensation:
 def compensate(
     elastic: ElasticModel,
     q_targets: np.ndarray,
-    load: np.ndarray | None = None,
-    weights: np.ndarray | None = None,
+    load: Sequence[float] | np.ndarray | None = None,
+    weights: Sequence[float] | np.ndarray | None = None,
     tol_m: float = TOL_M,
     tol_rad: float = TOL_RAD,
     max_iterations: int = MAX_ITERATIONS,

@@ -1,0 +1,212 @@
+"""Compensation over a map, and the target/command files of ``railflex compensate``.
+
+:class:`CompensationEvaluator` adds to a map what a calibration of a given quality buys: at
+each configuration (the target) the commands are computed with the model's spec
+(:func:`railflex.error.compensation.compensate`) and evaluated on a second, "true" spec: the
+static error before (the target sent as it is) and after compensation, both on the truth.
+
+A targets file (CSV or Parquet) holds one column per joint [rad or m] and optionally a time
+column ``t`` [s], strictly increasing (a trajectory); :func:`read_targets` checks it and
+:func:`write_commands` writes the commands beside the errors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+import pyarrow as pa
+
+from railflex.compliance.spec import ComplianceSpec
+from railflex.error.compensation import Compensation, compensate, static_error
+from railflex.error.load import check_load
+from railflex.errormap.evaluator import ChunkEvaluator, RobotSource
+from railflex.errormap.physics import PhysicsEvaluator
+from railflex.errormap.sampling import FileSampler, JointSpace
+from railflex.exceptions import ConfigurationError, OutputError
+
+if TYPE_CHECKING:
+    from railflex.compliance.elastic_model import ElasticModel
+    from railflex.robot import Robot
+
+#: The columns :class:`CompensationEvaluator` adds (after those of its base evaluator).
+COMPENSATION_COLUMNS: list[tuple[str, pa.DataType]] = [
+    ("static_error_m", pa.float64()),
+    ("compensated_error_m", pa.float64()),
+    ("compensation_iterations", pa.int32()),
+    ("compensation_converged", pa.bool_()),
+    ("command_outside_limits", pa.string()),
+]
+#: The time column of a targets file [s].
+TIME_COLUMN = "t"
+
+
+def _elastic(robot: RobotSource, spec: ComplianceSpec) -> ElasticModel:
+    """The elastic model of ``spec`` on ``robot``, built once per process and thread (the
+    cache of :class:`~railflex.errormap.PhysicsEvaluator`)."""
+    return PhysicsEvaluator(robot, spec, method="static").elastic_model()
+
+
+@dataclass(frozen=True)
+class CompensationEvaluator:
+    """Chunk evaluator: the columns of ``base`` (if any), then :data:`COMPENSATION_COLUMNS`.
+
+    Attributes:
+        robot: Where the robot comes from.
+        model: The spec the commands are computed with (the calibrated or nominal model).
+        truth: The spec they are evaluated on (default: ``model``, which gives the solver's
+            residual).
+        load_n: The tool load at the tool origin, world axes: (FX, FY, FZ) [N] or
+            (FX, FY, FZ, MX, MY, MZ) [N, N m], or None (gravity and the payload alone).
+        weights: Per-joint weights of the least-norm step, or None (all 1).
+        base: Another evaluator whose columns come first (e.g. the map's
+            :class:`~railflex.errormap.PhysicsEvaluator`), or None.
+    """
+
+    robot: RobotSource
+    model: ComplianceSpec
+    truth: ComplianceSpec | None = None
+    load_n: tuple[float, ...] | None = None
+    weights: tuple[float, ...] | None = None
+    base: ChunkEvaluator | None = field(default=None)
+    thread_safe: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        if self.load_n is not None:
+            check_load(self.load_n, "the map's tool load (load_n)")
+
+    def columns(self) -> list[tuple[str, pa.DataType]]:
+        head = [] if self.base is None else list(self.base.columns())
+        return head + COMPENSATION_COLUMNS
+
+    def fingerprint(self) -> dict[str, Any]:
+        """JSON-able identity of the settings (for resuming a map)."""
+        base = None
+        if self.base is not None:
+            custom = getattr(self.base, "fingerprint", None)
+            base = custom() if callable(custom) else repr(self.base)
+        return {
+            "robot": self.robot.fingerprint(),
+            "model": asdict(self.model),
+            "truth": None if self.truth is None else asdict(self.truth),
+            "load_n": self.load_n,
+            "weights": self.weights,
+            "base": base,
+        }
+
+    def __call__(self, positions: np.ndarray) -> dict[str, np.ndarray]:
+        out = {} if self.base is None else dict(self.base(positions))
+        model = _elastic(self.robot, self.model)
+        truth = model if self.truth is None else _elastic(self.robot, self.truth)
+        load = None if self.load_n is None else np.array(self.load_n)
+        result = compensate(model, positions, load, weights=self.weights)
+        before, _ = static_error(truth, positions, positions, load)
+        after, _ = static_error(truth, result.commands, positions, load)
+        out["static_error_m"] = before
+        out["compensated_error_m"] = after
+        out["compensation_iterations"] = result.iterations.astype(np.int32)
+        out["compensation_converged"] = result.converged
+        out["command_outside_limits"] = np.array(result.outside, dtype=object)
+        return out
+
+
+def _column_names(path: Path) -> list[str]:
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+
+    try:
+        if path.suffix.lower() == ".csv":
+            with pacsv.open_csv(path) as reader:
+                return list(reader.schema.names)
+        return list(pq.read_schema(path).names)
+    except (OSError, pa.ArrowException) as exc:
+        raise ConfigurationError(f"cannot read targets file {path}: {exc}") from exc
+
+
+def _read_column(path: Path, name: str) -> np.ndarray:
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+
+    try:
+        if path.suffix.lower() == ".csv":
+            options = pacsv.ConvertOptions(
+                include_columns=[name], column_types={name: pa.float64()}
+            )
+            table = pacsv.read_csv(path, convert_options=options)
+        else:
+            table = pq.read_table(path, columns=[name])
+        return table.column(name).to_numpy(zero_copy_only=False).astype(np.float64)
+    except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
+        raise ConfigurationError(
+            f"targets file {path}: column {name!r} must hold numbers [s]: {exc}"
+        ) from exc
+
+
+def read_targets(path: str | Path, robot: Robot) -> tuple[np.ndarray | None, np.ndarray]:
+    """(t (N,) [s] or None, joint positions (N, nv) [rad or m]) of a targets file.
+
+    Raises:
+        ConfigurationError: The file cannot be read; a joint column is missing; a column is
+            neither ``t`` nor a joint (the message lists the joints); a value is not a finite
+            number or outside its joint's limits; ``t`` is not finite and strictly increasing.
+    """
+    path = Path(path)
+    space = JointSpace.from_robot(robot)
+    sampler = FileSampler(space, path)  # checks the file, the joint columns and the limits
+    names = _column_names(path)
+    unknown = [n for n in names if n not in space.names and n != TIME_COLUMN]
+    if unknown:
+        raise ConfigurationError(
+            f"targets file {path}: unknown column {unknown[0]!r}; expected {TIME_COLUMN!r} "
+            f"(optional, [s]) and one column per joint: {', '.join(space.names)}"
+        )
+    positions = sampler.chunk(0, len(sampler))
+    if TIME_COLUMN not in names:
+        return None, positions
+    t = _read_column(path, TIME_COLUMN)
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise ConfigurationError(
+            f"targets file {path}, row {int(bad[0])}: t = {t[bad[0]]:g} is not a finite number"
+        )
+    step = np.flatnonzero(np.diff(t) <= 0)
+    if step.size:
+        i = int(step[0]) + 1
+        raise ConfigurationError(
+            f"targets file {path}, row {i}: t = {t[i]:g} s does not increase (row {i - 1}: "
+            f"t = {t[i - 1]:g} s); a trajectory needs strictly increasing times"
+        )
+    return t, positions
+
+
+def write_commands(path: str | Path, result: Compensation, t: np.ndarray | None = None) -> Path:
+    """The commands as a CSV: ``t`` (when given), one column per joint [rad or m], then
+    ``error_before_m``, ``error_after_m`` [m], ``iterations``, ``converged`` and
+    ``outside_limits`` (the joint whose command leaves its limits, or empty).
+
+    Raises:
+        OutputError: The file cannot be written.
+    """
+    import pyarrow.csv as pacsv
+
+    arrays: list[pa.Array] = [] if t is None else [pa.array(np.asarray(t, dtype=float))]
+    names: list[str] = [] if t is None else [TIME_COLUMN]
+    for i, name in enumerate(result.joint_names):
+        arrays.append(pa.array(result.commands[:, i]))
+        names.append(name)
+    arrays += [
+        pa.array(result.error_before_m),
+        pa.array(result.error_after_m),
+        pa.array(result.iterations.astype(np.int64)),
+        pa.array(result.converged),
+        pa.array(list(result.outside), type=pa.string()),
+    ]
+    names += ["error_before_m", "error_after_m", "iterations", "converged", "outside_limits"]
+    path = Path(path)
+    try:
+        pacsv.write_csv(pa.Table.from_arrays(arrays, names=names), path)
+    except (OSError, pa.ArrowException) as exc:
+        raise OutputError(f"cannot write {path}: {exc}") from exc
+    return path
