@@ -170,3 +170,79 @@ def test_bad_input_is_one_line(tmp_path, capsys):
         assert words in line, (argv, line)
     line = run_error(capsys, "compensate", str(tmp_path / "good.csv"), "--out", "c.txt")
     assert "unknown suffix '.txt'" in line
+
+
+# -- railflex map --compensate --------------------------------------------------------------
+GRID = ["--grid", "pitch1=-0.5:0.5:3", "pitch2=-1:1:3", "--hold", "rail=0.5", "yaw2=0.4"]
+
+
+def run_map(capsys, out: Path, *extra: str) -> dict:
+    return run_json(capsys, "map", *GRID, "--compliance", "physical", "--method", "static",
+                    "--load", "0,0,-50", "--out", str(out), "--no-progress", "--workers", "1",
+                    *extra)  # fmt: skip
+
+
+def columns(path: Path, *names: str) -> list[np.ndarray]:
+    table = pq.read_table(path)
+    return [table.column(n).to_numpy(zero_copy_only=False) for n in names]
+
+
+def test_map_compensate_on_the_same_model(tmp_path, capsys):
+    """Without --truth: static_error_m is the map's own static error (the batch kernel, another
+    code path), and the compensated error is the solver's residual."""
+    out = tmp_path / "map.parquet"
+    data = run_map(capsys, out, "--compensate")
+    static, error, after, iterations, ok, outside = columns(
+        out, "static_error_m", "error_norm_m", "compensated_error_m", "compensation_iterations",
+        "compensation_converged", "command_outside_limits",
+    )  # fmt: skip
+    np.testing.assert_allclose(static, error, rtol=1e-9)
+    assert after.max() <= 1e-12 and ok.all() and iterations.min() >= 1
+    assert list(outside) == [""] * 9
+    assert data["static_error_max_m"] == pytest.approx(static.max(), rel=1e-15)
+    assert data["compensated_error_mean_m"] == pytest.approx(after.mean(), rel=1e-12)
+
+
+def test_map_compensate_evaluated_on_a_truth(tmp_path, capsys):
+    """With --truth: static_error_m is the truth's own static map (a separate run), and the
+    compensated error is what the library's commands leave on the truth."""
+    import simulate_measurements as sim
+
+    truth = tmp_path / "truth.toml"
+    assert sim.main(["--compliance", "physical", "--scale", "e3=1.3,e2=0.7",
+                     "--write-truth", str(truth)]) == 0  # fmt: skip
+    capsys.readouterr()
+    out, plain = tmp_path / "map.parquet", tmp_path / "truth.parquet"
+    data = run_map(capsys, out, "--compensate", "--truth", str(truth))
+    run_json(capsys, "map", *GRID, "--compliance", str(truth), "--method", "static", "--load",
+             "0,0,-50", "--out", str(plain), "--no-progress", "--workers", "1")  # fmt: skip
+    static, after = columns(out, "static_error_m", "compensated_error_m")
+    (truth_error,) = columns(plain, "error_norm_m")
+    np.testing.assert_allclose(static, truth_error, rtol=1e-9)
+    assert np.all(after < 0.5 * static) and after.min() > 1e-9  # a wrong model leaves some
+    q = np.column_stack(columns(out, *RAIL_ARM_JOINTS))
+    robot = load_robot("rail_arm")
+    model = ElasticModel(robot, resolve_spec(robot, "physical", "static"))
+    from railflex.error.compensation import compensate
+
+    commands = compensate(model, q, [0.0, 0.0, -50.0]).commands
+    truth_model = ElasticModel(robot, resolve_spec(robot, str(truth), "static"))
+    for i, (command, target) in enumerate(zip(commands, q, strict=True)):
+        reached = reference_pose(truth_model, command, np.array([0, 0, -50.0, 0, 0, 0]))
+        expected = np.linalg.norm(reached.translation - rigid_pose(model, target).translation)
+        assert after[i] == pytest.approx(expected, rel=1e-9)
+    assert data["compensated_error_max_m"] == pytest.approx(after.max(), rel=1e-15)
+    text = run_cli(capsys, "map", *GRID, "--compliance", "physical", "--method", "static",
+                   "--load", "0,0,-50", "--out", str(tmp_path / "t.parquet"), "--no-progress",
+                   "--workers", "1", "--compensate", "--truth", str(truth))  # fmt: skip
+    assert f"static error after compensation [µm]: max {after.max() * 1e6:.4g}," in text
+
+
+def test_map_compensate_bad_input(tmp_path, capsys):
+    out = str(tmp_path / "m.parquet")
+    line = run_error(capsys, "map", *GRID, "--truth", "vjm", "--out", out)
+    assert "--truth and --weights go with --compensate" in line
+    line = run_error(capsys, "map", *GRID, "--compensate", "--weights", "1,2", "--out", out)
+    assert "one per joint" in line
+    line = run_error(capsys, "map", *GRID, "--compensate", "--truth", "none.toml", "--out", out)
+    assert "none.toml" in line

@@ -21,10 +21,14 @@ from railflex.cli.common import (
     add_robot_arguments,
     elastic_from_args,
     emit_json,
+    parse_floats,
     parse_load,
+    parse_payload,
     robot_from_args,
     robot_source_from_args,
 )
+from railflex.compliance import resolve_spec
+from railflex.error.compensation import check_weights
 from railflex.errormap import (
     DEFAULT_CHUNK_SIZE,
     ChunkEvaluator,
@@ -37,7 +41,9 @@ from railflex.errormap import (
     SobolSampler,
     plot_error_map,
     run_map,
+    summarize,
 )
+from railflex.errormap.compensation import CompensationEvaluator
 from railflex.errormap.sampling import parse_grid_axis, parse_hold
 from railflex.errormap.store import check_output_path, parts_dir
 from railflex.exceptions import ConfigurationError, RailflexError
@@ -131,6 +137,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="numpy: vectorised kinematics and M(q), several times faster (default); loop: "
         "Pinocchio per configuration, bit for bit the arithmetic of railflex analyze",
     )
+    _add_compensation_arguments(parser)
     add_json_argument(parser)
     parser.set_defaults(run=run)
 
@@ -195,6 +202,7 @@ def run(args: argparse.Namespace) -> int:
     axes = _plot_axes(args) if args.plot else None
     evaluator = _make_evaluator(args, robot)
     kernel = evaluator.kernel_in_use() if isinstance(evaluator, PhysicsEvaluator) else None
+    evaluator = _compensation_evaluator(args, robot, evaluator)
     run_options: dict[str, Any] = {
         "robot": str(args.robot),
         "rail": args.rail,
@@ -204,6 +212,7 @@ def run(args: argparse.Namespace) -> int:
         "compliance": args.compliance,
         "compliance_sha256": _file_digest(args.compliance),
     }
+    run_options.update(_compensation_options(args))
     try:
         summary = run_map(
             sampler,
@@ -235,9 +244,11 @@ def run(args: argparse.Namespace) -> int:
         payload.update(robot=robot.name, tool_frame=robot.tool_frame, plot=args.plot)
         if kernel is not None:
             payload["kernel"] = kernel
+        payload.update(_compensation_summary(args, space))
         emit_json(payload)
         return 0
     _print_summary(summary, space, robot, args)
+    _print_compensation(args, space)
     if kernel is not None and kernel != args.kernel:
         print(
             f"note: the {args.kernel} kernel does not cover this model (beam elements, or "
@@ -272,3 +283,97 @@ def _print_summary(
             "(left out of the statistics)"
         )
     print(f"written: {args.out}" + (f", plot: {args.plot}" if args.plot else ""))
+
+
+# -- --compensate: the static error after compensation, on a second (true) model -----------
+def _add_compensation_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--compensate",
+        action="store_true",
+        help="add the static error (gravity, payload, --load) before and after compensation: "
+        "commands computed with --compliance, evaluated on --truth (columns static_error_m, "
+        "compensated_error_m, compensation_iterations, compensation_converged, "
+        "command_outside_limits)",
+    )
+    parser.add_argument(
+        "--truth",
+        metavar="SPEC",
+        help="--compensate: the compliance the commands are evaluated on (a TOML file or a "
+        "preset; default: --compliance itself)",
+    )
+    parser.add_argument(
+        "--weights",
+        metavar="W,...",
+        help="--compensate: one weight > 0 per joint for the weighted least-norm correction",
+    )
+
+
+def _compensation_evaluator(
+    args: argparse.Namespace, robot: Robot, evaluator: ChunkEvaluator
+) -> ChunkEvaluator:
+    """``evaluator``, or with --compensate a :class:`CompensationEvaluator` around it."""
+    if not args.compensate:
+        if args.truth is not None or args.weights is not None:
+            raise ConfigurationError("--truth and --weights go with --compensate")
+        return evaluator
+    model = elastic_from_args(args, robot).spec
+    truth = None
+    if args.truth is not None:
+        truth = resolve_spec(robot, args.truth, "static")
+        if args.payload is not None:  # the payload is the experiment's, not the model's
+            truth = truth.with_payload(parse_payload(args.payload))
+    given = parse_load(args.load, args.method)
+    weights = None
+    if args.weights is not None:
+        weights = check_weights(parse_floats(args.weights, "--weights"), robot.joint_names)
+    return CompensationEvaluator(
+        robot=robot_source_from_args(args, robot),
+        model=model,
+        truth=truth,
+        load_n=None if given is None else tuple(float(v) for v in given),
+        weights=None if weights is None else tuple(float(w) for w in weights),
+        base=evaluator,
+    )
+
+
+def _compensation_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The resume key's part of --compensate (nothing without it: old runs resume)."""
+    if not args.compensate:
+        return {}
+    return {
+        "compensate": True,
+        "truth": args.truth,
+        "truth_sha256": _file_digest(args.truth),
+        "weights": args.weights,
+    }
+
+
+def _compensation_summary(args: argparse.Namespace, space: JointSpace) -> dict[str, Any]:
+    """JSON keys of --compensate: ``static_error_*`` and ``compensated_error_*`` (max, mean,
+    p99) [m], over the finite rows of the map file."""
+    if not args.compensate:
+        return {}
+    out: dict[str, Any] = {}
+    for column in ("static_error_m", "compensated_error_m"):
+        stats = summarize(args.out, list(space.names), error_column=column)
+        stem = column.removesuffix("_m")
+        out[f"{stem}_max_m"] = stats.error_norm_max_m
+        out[f"{stem}_mean_m"] = stats.error_norm_mean_m
+        out[f"{stem}_p99_m"] = stats.error_norm_p99_m
+    return out
+
+
+def _print_compensation(args: argparse.Namespace, space: JointSpace) -> None:
+    data = _compensation_summary(args, space)
+    if not data:
+        return
+    um = 1e6
+    for stem, what in (("static_error", "before"), ("compensated_error", "after")):
+        top, mean, p99 = (data[f"{stem}_{k}_m"] for k in ("max", "mean", "p99"))
+        if top is None:
+            print(f"static error {what} compensation: no finite value")
+            continue
+        print(
+            f"static error {what} compensation [µm]: max {top * um:.4g}, mean {mean * um:.4g}, "
+            f"p99 {p99 * um:.4g}"
+        )

@@ -48,13 +48,6 @@ def static_dtheta(elastic: ElasticModel, q: np.ndarray, load: np.ndarray) -> np.
     return static_force(elastic, q, load) / elastic.spec.torsional_stiffness
 
 
-def deflected_pose(elastic: ElasticModel, positions: np.ndarray, load: np.ndarray) -> pin.SE3:
-    """The tool pose p(q, dtheta(q)) under gravity, payload and ``load`` (3,) [N] or (6,)
-    [N, N m] at joint positions (nv,) [rad or m], exact forward kinematics (a copy)."""
-    q = elastic.robot.q_from_positions(positions)
-    return elastic.tool_pose(q, static_dtheta(elastic, q, load))
-
-
 def pose_residual(pose: pin.SE3, target: pin.SE3) -> np.ndarray:
     """(p - p*, log3(R R*^T)), shape (6,) [m, rad], world axes."""
     return np.concatenate(
@@ -62,7 +55,12 @@ def pose_residual(pose: pin.SE3, target: pin.SE3) -> np.ndarray:
     )
 
 
-def _check_weights(weights: Any, names: list[str]) -> np.ndarray:
+def check_weights(weights: Any, names: Sequence[str]) -> np.ndarray:
+    """``weights`` as one finite number > 0 per joint of ``names`` [-].
+
+    Raises:
+        ParameterError: The wrong count, or a weight not finite and > 0.
+    """
     w = np.asarray(weights, dtype=float)
     if w.shape != (len(names),):
         raise ParameterError(
@@ -73,7 +71,7 @@ def _check_weights(weights: Any, names: list[str]) -> np.ndarray:
     if bad:
         raise ParameterError(
             f"the weight of joint {bad[0]!r} must be a finite number > 0, got "
-            f"{float(w[names.index(bad[0])])!r}"
+            f"{float(w[list(names).index(bad[0])])!r}"
         )
     return w
 
@@ -195,42 +193,49 @@ def compensate(
         except ConfigurationError as exc:
             raise ConfigurationError(f"target row {i}: {exc}") from None
     wrench = np.zeros(3) if load is None else check_load(load)
-    w = np.ones(robot.nv) if weights is None else _check_weights(weights, names)
+    w = np.ones(robot.nv) if weights is None else check_weights(weights, names)
     scale = 1.0 / np.sqrt(w)
     orientation = robot.nv >= 6
     rows = 6 if orientation else 3
     lo, hi = robot.lower_limits, robot.upper_limits
     n = len(targets)
+    kappa = elastic.spec.torsional_stiffness
+    model, data, tool = elastic.model, elastic.data, elastic.tool_frame_id
+    planned = [elastic.tool_pose(robot.q_from_positions(t)) for t in targets]
     commands = targets.copy()
     before = np.zeros((n, 2))
     after = np.zeros((n, 2))
     iterations = np.zeros(n, dtype=int)
     converged = np.zeros(n, dtype=bool)
-    outside = []
-    for i, target_positions in enumerate(targets):
-        target = elastic.tool_pose(robot.q_from_positions(target_positions))
-        x = target_positions.copy()
-        for k in range(max_iterations + 1):
-            q = robot.q_from_positions(x)
-            dtheta = static_dtheta(elastic, q, wrench)
-            q_aug = elastic.embed(q, dtheta)
-            pin.framesForwardKinematics(elastic.model, elastic.data, q_aug)
-            r = pose_residual(elastic.data.oMf[elastic.tool_frame_id], target)
-            size = (float(np.linalg.norm(r[:3])), float(np.linalg.norm(r[3:])))
+    active = np.ones(n, dtype=bool)
+    for k in range(max_iterations + 1):  # all targets in step: one batched pinv per step
+        index = np.flatnonzero(active)
+        jac = np.empty((index.size, rows, robot.nv))
+        residual = np.empty((index.size, rows))
+        stepping = np.zeros(index.size, dtype=bool)
+        for m, i in enumerate(index.tolist()):
+            q = robot.q_from_positions(commands[i])
+            q_aug = elastic.embed(q, static_force(elastic, q, wrench) / kappa)
+            pin.framesForwardKinematics(model, data, q_aug)
+            r = pose_residual(data.oMf[tool], planned[i])
+            after[i] = np.linalg.norm(r[:3]), np.linalg.norm(r[3:])
             if k == 0:
-                before[i] = size
-            if size[0] <= tol_m and (not orientation or size[1] <= tol_rad):
+                before[i] = after[i]
+            if after[i, 0] <= tol_m and (not orientation or after[i, 1] <= tol_rad):
                 converged[i] = True
-                break
-            if k == max_iterations:
-                break
-            jac = pin.computeFrameJacobian(
-                elastic.model, elastic.data, q_aug, elastic.tool_frame_id, pin.LOCAL_WORLD_ALIGNED
-            )[:rows, elastic.v_index]
-            x = x - scale * (np.linalg.pinv(jac * scale) @ r[:rows])
-            iterations[i] = k + 1
-        after[i] = size
-        commands[i] = x
+            elif k < max_iterations:
+                full = pin.computeFrameJacobian(model, data, q_aug, tool, pin.LOCAL_WORLD_ALIGNED)
+                jac[m] = full[:rows, elastic.v_index]
+                residual[m] = r[:rows]
+                stepping[m] = True
+        active[index[~stepping]] = False
+        if not stepping.any():
+            break
+        pinv = np.linalg.pinv(jac[stepping] * scale)
+        commands[index[stepping]] -= scale * np.einsum("nij,nj->ni", pinv, residual[stepping])
+        iterations[index[stepping]] = k + 1
+    outside = []
+    for x in commands:
         bad = np.flatnonzero((x < lo) | (x > hi))
         outside.append(names[int(bad[0])] if bad.size else "")
     return Compensation(
@@ -263,9 +268,12 @@ def static_error(
     wrench = np.zeros(3) if load is None else check_load(load)
     commands = np.atleast_2d(np.asarray(commands, dtype=float))
     targets = np.atleast_2d(np.asarray(targets, dtype=float))
+    kappa = elastic.spec.torsional_stiffness
     out = np.empty((len(commands), 2))
     for i, (command, target) in enumerate(zip(commands, targets, strict=True)):
         nominal = elastic.tool_pose(robot.q_from_positions(target))
-        r = pose_residual(deflected_pose(elastic, command, wrench), nominal)
+        q = robot.q_from_positions(command)
+        deflected = elastic.tool_pose(q, static_force(elastic, q, wrench) / kappa)
+        r = pose_residual(deflected, nominal)
         out[i] = np.linalg.norm(r[:3]), np.linalg.norm(r[3:])
     return out[:, 0], out[:, 1]
