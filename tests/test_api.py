@@ -31,6 +31,7 @@ STAGES = {
     "studies": 4,
     "errormap": 4,
     "viewer": 4,
+    "calibration": 4,
     "cli": 5,
     "__main__": 5,
 }

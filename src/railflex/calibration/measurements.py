@@ -1,0 +1,192 @@
+"""A measurements file: loads applied at the tool and the displacements they caused.
+
+One row per measurement (CSV or Parquet, read with pyarrow):
+
+- one column per actuated joint, named as :attr:`Robot.joint_names` [rad or m];
+- the wrench at the tool frame origin, world axes (as ``--load``): ``fx,fy,fz`` [N] and
+  optionally ``mx,my,mz`` [N m];
+- the measured tool-point displacement under that wrench relative to the same pose unloaded,
+  world axes: ``dx,dy,dz`` [m], optionally ``drx,dry,drz`` [rad];
+- optionally ``sigma_m`` [m], the standard deviation of each displacement component of the row.
+
+Rows are numbered from 1 (the first data row) in every message.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pacsv
+import pyarrow.parquet as pq
+
+from railflex.exceptions import ConfigurationError, OutputError, ParameterError
+from railflex.robot import Robot
+
+FORCE_COLUMNS = ("fx", "fy", "fz")
+MOMENT_COLUMNS = ("mx", "my", "mz")
+DISPLACEMENT_COLUMNS = ("dx", "dy", "dz")
+ROTATION_COLUMNS = ("drx", "dry", "drz")
+SIGMA_COLUMN = "sigma_m"
+
+
+class MeasurementsError(ParameterError):
+    """A measurements file is missing, unreadable or holds a bad row or column."""
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """Loaded measurements, SI units.
+
+    Attributes:
+        path: The file read (or ``<memory>``).
+        positions: Joint positions, shape (N, nv) [rad or m], model order.
+        wrench: Tool wrench, shape (N, 6) [N, N m], world axes (zero moment when none given).
+        displacement_m: Measured tool displacement, shape (N, 3) [m], world axes.
+        rotation_rad: Measured tool rotation, shape (N, 3) [rad], or None.
+        sigma_m: Standard deviation per row, shape (N,) [m], or None (equal weights).
+        has_moment: True when the file gives ``mx,my,mz``.
+    """
+
+    path: str
+    positions: np.ndarray
+    wrench: np.ndarray
+    displacement_m: np.ndarray
+    rotation_rad: np.ndarray | None
+    sigma_m: np.ndarray | None
+    has_moment: bool
+
+    @property
+    def count(self) -> int:
+        return int(self.positions.shape[0])
+
+    def load(self, i: int) -> np.ndarray:
+        """The load of row i (0-based) as ``--load`` takes it: (3,) [N] or (6,) [N, N m]."""
+        return self.wrench[i] if self.has_moment else self.wrench[i, :3]
+
+
+def _read_table(path: Path) -> pa.Table:
+    if not path.is_file():
+        raise MeasurementsError(f"measurements file {str(path)!r} does not exist; give a CSV")
+    try:
+        if path.suffix.lower() in (".parquet", ".pq"):
+            return pq.read_table(path)
+        return pacsv.read_csv(path)
+    except (pa.ArrowInvalid, OSError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise MeasurementsError(
+            f"measurements file {str(path)!r} cannot be read as "
+            f"{'Parquet' if path.suffix.lower() in ('.parquet', '.pq') else 'CSV'}: {first}"
+        ) from exc
+
+
+def _column(table: pa.Table, name: str, where: str) -> np.ndarray:
+    try:
+        values = table.column(name).to_numpy(zero_copy_only=False)
+        out = np.asarray(values, dtype=float)
+    except (TypeError, ValueError, pa.ArrowInvalid):
+        raise MeasurementsError(f"{where}: column {name!r} must hold numbers") from None
+    bad = np.flatnonzero(~np.isfinite(out))
+    if bad.size:
+        raise MeasurementsError(
+            f"{where}: row {bad[0] + 1}, column {name!r} is not a finite number "
+            f"({out[bad[0]]!r}); fix or drop that row"
+        )
+    return out
+
+
+def measurements_from_table(table: pa.Table, robot: Robot, where: str) -> Measurements:
+    """Check a table of measurements against ``robot`` (see the module docstring)."""
+    names = list(table.column_names)
+    joints = robot.joint_names
+    known = {*joints, *FORCE_COLUMNS, *MOMENT_COLUMNS, *DISPLACEMENT_COLUMNS, *ROTATION_COLUMNS}
+    known.add(SIGMA_COLUMN)
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise MeasurementsError(
+            f"{where}: column {unknown[0]!r} is neither a joint of {robot.name} "
+            f"({', '.join(joints)}) nor a measurement column (fx,fy,fz, mx,my,mz, dx,dy,dz, "
+            "drx,dry,drz, sigma_m); rename or drop it"
+        )
+    required = [*joints, *FORCE_COLUMNS, *DISPLACEMENT_COLUMNS]
+    missing = [n for n in required if n not in names]
+    if missing:
+        raise MeasurementsError(
+            f"{where}: missing column(s) {', '.join(missing)} (one per joint of {robot.name}: "
+            f"{', '.join(joints)}; fx,fy,fz [N]; dx,dy,dz [m])"
+        )
+    for group in (MOMENT_COLUMNS, ROTATION_COLUMNS):
+        present = [n for n in group if n in names]
+        if present and len(present) < 3:
+            absent = [n for n in group if n not in names]
+            raise MeasurementsError(
+                f"{where}: column(s) {', '.join(present)} without {', '.join(absent)}; "
+                f"give all of {','.join(group)} or none"
+            )
+    if table.num_rows == 0:
+        raise MeasurementsError(f"{where}: no data row")
+    positions = np.column_stack([_column(table, j, where) for j in joints])
+    has_moment = MOMENT_COLUMNS[0] in names
+    wrench = np.zeros((table.num_rows, 6))
+    wrench[:, :3] = np.column_stack([_column(table, n, where) for n in FORCE_COLUMNS])
+    if has_moment:
+        wrench[:, 3:] = np.column_stack([_column(table, n, where) for n in MOMENT_COLUMNS])
+    displacement = np.column_stack([_column(table, n, where) for n in DISPLACEMENT_COLUMNS])
+    rotation = None
+    if ROTATION_COLUMNS[0] in names:
+        rotation = np.column_stack([_column(table, n, where) for n in ROTATION_COLUMNS])
+    sigma = None
+    if SIGMA_COLUMN in names:
+        sigma = _column(table, SIGMA_COLUMN, where)
+        bad = np.flatnonzero(sigma <= 0)
+        if bad.size:
+            raise MeasurementsError(
+                f"{where}: row {bad[0] + 1}, column 'sigma_m' = {sigma[bad[0]]:g} m must be > 0"
+            )
+    zero = np.flatnonzero(~np.any(wrench != 0, axis=1))
+    if zero.size:
+        raise MeasurementsError(
+            f"{where}: row {zero[0] + 1} has a zero load (fx = fy = fz"
+            f"{' = mx = my = mz' if has_moment else ''} = 0), so it measures nothing; "
+            "drop that row"
+        )
+    for i, row in enumerate(positions):
+        try:
+            robot.check_within_limits(row)
+        except ConfigurationError as exc:
+            raise MeasurementsError(f"{where}: row {i + 1}: {exc}") from None
+    return Measurements(where, positions, wrench, displacement, rotation, sigma, has_moment)
+
+
+def read_measurements(path: str | Path, robot: Robot) -> Measurements:
+    """Read and check a measurements file (CSV, or Parquet for ``.parquet``) for ``robot``.
+
+    Raises:
+        MeasurementsError: a missing file, a missing or unknown column, a value that is not a
+            finite number, a zero load, a joint outside its limits, sigma_m <= 0; the message
+            names the row (from 1) or the column.
+    """
+    path = Path(path)
+    return measurements_from_table(_read_table(path), robot, str(path))
+
+
+def write_poses(path: str | Path, robot: Robot, positions: np.ndarray, load: np.ndarray) -> Path:
+    """Write poses (N, nv) [rad or m] with one load (3,) or (6,) [N, N m] per row as CSV:
+    the joint columns then ``fx,fy,fz[,mx,my,mz]`` (the measurements contract without the
+    displacements)."""
+    path = Path(path)
+    columns = list(robot.joint_names) + list(FORCE_COLUMNS)
+    if load.size == 6:
+        columns += list(MOMENT_COLUMNS)
+    try:
+        with path.open("w", newline="", encoding="ascii") as stream:
+            writer = csv.writer(stream)
+            writer.writerow(columns)
+            for row in positions:
+                writer.writerow([repr(float(v)) for v in (*row, *load)])
+    except OSError as exc:
+        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
+    return path

@@ -1,0 +1,85 @@
+"""The observation matrix: d(tool displacement) / d(compliance parameter), and the exact model.
+
+To first order the tool displacement under a wrench W at the tool (world axes, relative to the
+same pose unloaded: gravity's share cancels) is
+
+    dp = sum_e J_pos,e c_e (J_e^T W),
+
+J_e the tool's LOCAL_WORLD_ALIGNED elastic Jacobian column of element e (6,), c_e = 1/kappa_e
+[rad/(N m)]: linear in the compliances. With c = sum_p x_p u_p (:mod:`.parameters`) the
+column of parameter p is sum_{e in p} J_pos,e (J_e^T W) u_pe. :func:`exact_displacement` is
+the same displacement through the full forward kinematics of the augmented model, gravity
+included: p(q, C (g + J^T W)) - p(q, C g).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from railflex.calibration.parameters import Parameter, element_compliance
+from railflex.compliance.elastic_model import ElasticModel
+from railflex.error.analysis import static_force
+from railflex.error.load import check_load, load_force
+
+
+def element_columns(elastic: ElasticModel, q: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+    """J_pos,e (J_e^T W) per element, shape (3, n_e) [m per rad/(N m)]: the first-order tool
+    displacement per unit compliance of each element, at configuration ``q`` (nq,) under
+    ``wrench`` (3,) [N] or (6,) [N, N m]."""
+    jac = elastic.elastic_jacobian(q)
+    return np.asarray(jac[:3] * load_force(jac, check_load(wrench)))
+
+
+def observation_matrix(
+    elastic: ElasticModel, q: np.ndarray, wrench: np.ndarray, parameters: list[Parameter]
+) -> np.ndarray:
+    """d(dp)/d(x_p) at ``q`` (nq,) under ``wrench`` (3,) [N] or (6,) [N, N m], shape (3, P)
+    [m per unit x: m N m/rad for a stiffness's compliance, m for a factor]."""
+    return _parameter_columns(element_columns(elastic, q, wrench), parameters)
+
+
+def _parameter_columns(columns: np.ndarray, parameters: list[Parameter]) -> np.ndarray:
+    """Per-element columns (3, n_e) combined into the parameters' (3, P)."""
+    return np.column_stack([columns[:, list(p.members)] @ p.basis for p in parameters])
+
+
+def stacked_observations(
+    elastic: ElasticModel,
+    positions: np.ndarray,
+    wrenches: np.ndarray,
+    parameters: list[Parameter],
+) -> tuple[np.ndarray, np.ndarray]:
+    """(A (3N, P), b0 (3N,) [m]) over N poses (N, nv) with wrenches (N, 3 or 6): the stacked
+    observation matrix and the displacement of the elements no parameter holds (at their
+    nominal compliance), rows ordered pose by pose (x, y, z)."""
+    chosen = {i for p in parameters for i in p.members}
+    fixed = np.array([i not in chosen for i in range(elastic.n_elements)])
+    nominal = 1.0 / elastic.spec.torsional_stiffness
+    robot = elastic.robot
+    blocks = []
+    rest = []
+    for pos, wrench in zip(positions, wrenches, strict=True):
+        columns = element_columns(elastic, robot.q_from_positions(pos), wrench)
+        blocks.append(_parameter_columns(columns, parameters))
+        rest.append(columns[:, fixed] @ nominal[fixed])
+    return np.vstack(blocks), np.concatenate(rest)
+
+
+def exact_displacement(
+    elastic: ElasticModel,
+    positions: np.ndarray,
+    wrench: np.ndarray,
+    parameters: list[Parameter],
+    x: np.ndarray,
+) -> np.ndarray:
+    """The tool displacement under ``wrench`` relative to the unloaded pose, both deflected by
+    gravity, through the full forward kinematics, with the chosen parameters at ``x`` (P,):
+    p(q, C (g + J^T W)) - p(q, C g), shape (3,) [m], world axes."""
+    q = elastic.robot.q_from_positions(positions)
+    compliance = element_compliance(elastic, parameters, x)
+    jac = elastic.elastic_jacobian(q)
+    loaded = compliance * static_force(elastic, q, wrench, jac)
+    unloaded = compliance * elastic.gravity_force(q)
+    return np.asarray(
+        elastic.tool_pose(q, loaded).translation - elastic.tool_pose(q, unloaded).translation
+    )
