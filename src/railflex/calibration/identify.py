@@ -352,18 +352,21 @@ def cross_validated_rms(
     a, w = problem.matrix, problem.weights
     nominal = problem.nominal_x
     b = measured_m.ravel() - problem.fixed_m
-    rhs = b - a[:, ~keep] @ nominal[~keep]
     total = 0.0
     for fold in np.array_split(order, k):
         test = np.zeros(n, dtype=bool)
         test[fold] = True
         eq = np.repeat(test, 3)
         x = nominal.copy()
-        x[keep] = bounded_fit(a[~eq][:, keep] * w[~eq, None], rhs[~eq] * w[~eq])
+        train = keep & identifiable_columns(a[~eq], w[~eq])[0]  # the others stay nominal
+        x[train] = bounded_fit(
+            a[~eq][:, train] * w[~eq, None],
+            b[~eq] * w[~eq] - (a[~eq][:, ~train] @ nominal[~train]) * w[~eq],
+        )
         if exact is None:
             total += float(np.sum((b[eq] - a[eq] @ x) ** 2))
         else:
-            x = _refine(exact, x, keep, w, measured_m, ~eq)[0]
+            x = _refine(exact, x, train, w, measured_m, ~eq)[0]
             total += float(np.sum((measured_m.ravel()[eq] - exact(x)[eq]) ** 2))
     return float(np.sqrt(total / n))
 

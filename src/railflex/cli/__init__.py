@@ -16,10 +16,33 @@ from railflex.exceptions import RailflexError
 
 
 def _commands() -> list[ModuleType]:
-    from railflex.cli import analyze, fk, influence, info, optimize, report, sweep, view
+    from railflex.cli import (
+        analyze,
+        fk,
+        identify,
+        influence,
+        info,
+        optimize,
+        plan_experiment,
+        report,
+        sweep,
+        view,
+    )
     from railflex.cli import map as map_command
 
-    return [info, fk, analyze, sweep, influence, optimize, report, map_command, view]
+    return [
+        info,
+        fk,
+        analyze,
+        sweep,
+        influence,
+        optimize,
+        report,
+        map_command,
+        view,
+        identify,
+        plan_experiment,
+    ]
 
 
 def one_line(message: str) -> str:

@@ -1,0 +1,147 @@
+"""``railflex identify``: compliances from measured tool displacements under known loads.
+
+Weighted, bounded (x >= 0) least squares on the first-order model, optionally refined on the
+exact model (``--refine``); see :mod:`railflex.calibration.identify`.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from railflex.calibration.calibrated import calibrated_spec, write_calibrated
+from railflex.calibration.identify import Identification, identify
+from railflex.calibration.measurements import read_measurements
+from railflex.calibration.parameters import select_parameters
+from railflex.cli.common import (
+    add_compliance_arguments,
+    add_json_argument,
+    add_robot_arguments,
+    elastic_from_args,
+    emit_json,
+    robot_from_args,
+)
+from railflex.exceptions import ParameterError
+
+#: The linearisation gap above this fraction of the residual RMS prints a hint to --refine.
+REFINE_HINT_RATIO = 0.1
+
+
+def add_params_argument(parser: argparse.ArgumentParser) -> None:
+    """--params joints|links|mount|all|NAME,..."""
+    parser.add_argument(
+        "--params",
+        metavar="joints|links|mount|all|NAME,...",
+        default="all",
+        help="the compliances to identify: a group, all (default) or parameter names (a "
+        "1-DOF element's name, or a beam's, coupled or 6-DOF spring's row name: one factor "
+        "on its compliance); comma-separated",
+    )
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "identify",
+        help="identify compliances from measured displacements under known tool loads",
+        description=__doc__.splitlines()[0] if __doc__ else None,
+    )
+    parser.add_argument(
+        "measurements",
+        metavar="MEASUREMENTS",
+        help="CSV or Parquet: one column per joint [rad, m], fx,fy,fz[,mx,my,mz] [N, N m], "
+        "dx,dy,dz [m] (displacement under the load from the same pose unloaded, world axes), "
+        "optionally sigma_m [m]",
+    )
+    add_robot_arguments(parser)
+    add_compliance_arguments(parser, default_method="static")
+    add_params_argument(parser)
+    parser.add_argument(
+        "--refine",
+        action="store_true",
+        help="refine on the exact model (full forward kinematics, gravity included) with "
+        "scipy's least_squares; needed when the first-order gap is not small",
+    )
+    parser.add_argument(
+        "--folds", type=int, default=5, help="k of the k-fold cross-validation (default 5)"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of the cross-validation's split (default 0)"
+    )
+    parser.add_argument(
+        "--out", metavar="FILE.toml", help="write the calibrated compliance (--compliance FILE)"
+    )
+    add_json_argument(parser)
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.folds < 2:
+        raise ParameterError(f"--folds = {args.folds} must be at least 2")
+    robot = robot_from_args(args)
+    elastic = elastic_from_args(args, robot)
+    measurements = read_measurements(args.measurements, robot)
+    parameters = select_parameters(elastic, args.params)
+    result = identify(
+        elastic, measurements, parameters, refine=args.refine, folds=args.folds, seed=args.seed
+    )
+    written = None
+    if args.out is not None:
+        spec = calibrated_spec(elastic.spec, parameters, result.x, result.identifiable)
+        written = write_calibrated(args.out, spec, result)
+    if args.json:
+        data = result.to_dict()
+        data["robot"] = robot.name
+        data["compliance"] = elastic.spec.name
+        data["out"] = None if written is None else str(written)
+        emit_json(data)
+        return 0
+    print_identification(result, robot.name, elastic.spec.name)
+    if written is not None:
+        print(f"wrote {written}")
+    return 0
+
+
+def _number(value: float | None, fmt: str = ".5g") -> str:
+    return "-" if value is None else format(value, fmt)
+
+
+def print_identification(result: Identification, robot: str, compliance: str) -> None:
+    """The parameter table and the fit's figures."""
+    data = result.to_dict()
+    interval = "normal" if result.sigma_given else f"Student-t, {result.dof} dof"
+    print(
+        f"{robot}: compliance {compliance}, {data['rows']} rows from {result.source}"
+        + (", refined on the exact model" if result.refined else ", first-order model")
+    )
+    width = max(11, *(len(p["name"]) + 2 for p in data["parameters"]))
+    print(
+        f"{'parameter':<{width}}{'nominal':>12}{'identified':>12}{'std error':>11}"
+        f"{'95 % interval (' + interval + ')':>36}  unit"
+    )
+    for p in data["parameters"]:
+        if p["identifiable"]:
+            ci = p["ci95"]
+            band = f"[{_number(ci[0])}, {_number(ci[1]) if ci[1] is not None else 'inf'}]"
+            value, std = _number(p["value"]), _number(p["std_error"])
+        else:
+            band, value, std = "not identifiable: kept nominal", _number(p["value"]), "-"
+        unit = p["unit"] if p["unit"] != "1" else "1 (factor on the compliance)"
+        print(f"{p['name']:<{width}}{p['nominal']:>12.5g}{value:>12}{std:>11}{band:>36}  {unit}")
+    sigma = "from sigma_m" if result.sigma_given else f"{result.sigma_m * 1e6:.4g} um (residuals)"
+    print(
+        f"rms before {result.rms_before_m * 1e6:.4g} um, after {result.rms_after_m * 1e6:.4g} "
+        f"um, {result.folds}-fold cv {_number(data['cv_rms_m'] and data['cv_rms_m'] * 1e6, '.4g')}"
+        f" um; explained {100 * result.explained_fraction:.6g} %; sigma {sigma}"
+    )
+    print(
+        f"identifiability: rank {result.rank} of {len(result.parameters)}, condition number "
+        f"{_number(data['condition_number'], '.4g')} (column-scaled)"
+        + (f"; unidentifiable: {', '.join(result.unidentifiable)}" if result.unidentifiable else "")
+    )
+    rows = ", ".join(f"row {r}: {v * 1e6:.3g} um" for r, v in result.largest_residuals())
+    print(f"largest residuals: {rows}")
+    gap = result.linearisation_gap_m
+    if not result.refined and gap > REFINE_HINT_RATIO * result.rms_after_m:
+        print(
+            f"note: the exact model differs from the first-order one by {gap * 1e6:.3g} um rms "
+            "here, not small against the residual; --refine fits the exact model"
+        )
