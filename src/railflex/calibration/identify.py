@@ -32,7 +32,7 @@ import numpy as np
 from scipy import optimize, stats
 
 from railflex.calibration.measurements import Measurements, MeasurementsError
-from railflex.calibration.observation import exact_displacement, stacked_observations
+from railflex.calibration.observation import ExactDisplacement, stacked_observations
 from railflex.calibration.parameters import Parameter
 from railflex.compliance.elastic_model import ElasticModel
 
@@ -419,14 +419,8 @@ def identify(
     problem = linear_problem(elastic, measurements, parameters)
     measured = measurements.displacement_m
 
-    def exact(x: np.ndarray) -> np.ndarray:
-        return np.concatenate(
-            [
-                exact_displacement(elastic, pos, measurements.load(i), parameters, x)
-                for i, pos in enumerate(measurements.positions)
-            ]
-        )
-
+    loads = measurements.wrench if measurements.has_moment else measurements.wrench[:, :3]
+    exact = ExactDisplacement(elastic, measurements.positions, loads, parameters)
     result = fit(problem, measured, folds, seed, exact if refine else None)
     nominal = problem.nominal_x
     first_order = problem.fixed_m + problem.matrix @ result.x

@@ -65,6 +65,44 @@ def stacked_observations(
     return np.vstack(blocks), np.concatenate(rest)
 
 
+class ExactDisplacement:
+    """The exact displacements of N poses under their wrenches as a function of x: the
+    generalised forces g_e(q) and J_e^T W of each pose cached (they do not depend on x),
+    then p(q, C (g + J^T W)) - p(q, C g) by two forward kinematics per pose.
+
+    Args:
+        elastic: The model (its chosen parameters' compliances set by x).
+        positions: Joint positions, shape (N, nv) [rad or m].
+        wrenches: Wrenches, shape (N, 3) [N] or (N, 6) [N, N m].
+        parameters: The parameters x is over.
+    """
+
+    def __init__(
+        self,
+        elastic: ElasticModel,
+        positions: np.ndarray,
+        wrenches: np.ndarray,
+        parameters: list[Parameter],
+    ):
+        self.elastic = elastic
+        self.parameters = parameters
+        robot = elastic.robot
+        self.q = [robot.q_from_positions(p) for p in positions]
+        self.unloaded = [elastic.gravity_force(q) for q in self.q]
+        self.loaded = [static_force(elastic, q, w) for q, w in zip(self.q, wrenches, strict=True)]
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """Displacements, shape (3N,) [m], world axes, pose by pose."""
+        c = element_compliance(self.elastic, self.parameters, x)
+        tool = self.elastic.tool_pose
+        return np.concatenate(
+            [
+                tool(q, c * loaded).translation - tool(q, c * unloaded).translation
+                for q, loaded, unloaded in zip(self.q, self.loaded, self.unloaded, strict=True)
+            ]
+        )
+
+
 def exact_displacement(
     elastic: ElasticModel,
     positions: np.ndarray,
@@ -75,11 +113,4 @@ def exact_displacement(
     """The tool displacement under ``wrench`` relative to the unloaded pose, both deflected by
     gravity, through the full forward kinematics, with the chosen parameters at ``x`` (P,):
     p(q, C (g + J^T W)) - p(q, C g), shape (3,) [m], world axes."""
-    q = elastic.robot.q_from_positions(positions)
-    compliance = element_compliance(elastic, parameters, x)
-    jac = elastic.elastic_jacobian(q)
-    loaded = compliance * static_force(elastic, q, wrench, jac)
-    unloaded = compliance * elastic.gravity_force(q)
-    return np.asarray(
-        elastic.tool_pose(q, loaded).translation - elastic.tool_pose(q, unloaded).translation
-    )
+    return ExactDisplacement(elastic, positions[None], wrench[None], parameters)(x)
