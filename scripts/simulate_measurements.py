@@ -9,15 +9,14 @@ kinematics:
     d = p(q, dtheta(q, W)) - p(q, dtheta(q, 0)),  dtheta(q, W) = K^-1 (g_e(q) + J_e(q)^T W),
 
 plus seeded Gaussian noise of standard deviation ``--noise`` [m] on each of dx, dy, dz
-(``--rotations`` adds drx, dry, drz = log3(R_W R_0^T) [rad], world axes, with ``--noise-rad``).
 The output is a measurements file of issue 13's format: the joint and load columns, then
-``dx,dy,dz`` [m] (``drx,dry,drz`` [rad]) and ``sigma_m`` [m] when the noise is not zero.
+``dx,dy,dz`` [m] and ``sigma_m`` [m] when the noise is not zero (no rotations).
 
 A truth spec can be made from a nominal one by factors on stiffnesses:
 ``--compliance vjm --scale g_pitch1=1.3,l2=0.7 --write-truth truth.toml`` multiplies the
-stiffness of each named element (a joint, spring, bending or tensile element) or of each
-element of a named beam (its E and G) by the factor, and writes the spec with
-:mod:`railflex.compliance.spec_toml`.
+stiffness of each named parameter of the identification (a 1-DOF element, or every stiffness
+of a beam, coupled or 6-DOF spring row: a beam's E and G) by the factor, and writes the spec
+with :mod:`railflex.compliance.spec_toml` (through the calibrated-spec writer).
 
     python scripts/simulate_measurements.py poses.csv --truth truth.toml --noise 2e-6 \\
         --seed 1 --out measurements.csv
@@ -32,17 +31,18 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pyarrow as pa
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
+from railflex.calibration.calibrated import calibrated_spec
+from railflex.calibration.observation import ExactDisplacement
+from railflex.calibration.parameters import all_parameters, select_parameters
 from railflex.cli import one_line
 from railflex.cli.common import add_robot_arguments, parse_floats, robot_from_args
 from railflex.compliance import ElasticModel, resolve_spec
 from railflex.compliance.spec import ComplianceSpec
 from railflex.compliance.spec_toml import write_spec
-from railflex.error.compensation import static_dtheta
 from railflex.errormap.sampling import FileSampler, JointSpace
 from railflex.errormap.store import check_output_path
 from railflex.exceptions import ConfigurationError, ParameterError, RailflexError
@@ -51,7 +51,6 @@ from railflex.robot import Robot
 FORCE_COLUMNS = ("fx", "fy", "fz")
 MOMENT_COLUMNS = ("mx", "my", "mz")
 DISPLACEMENT_COLUMNS = ("dx", "dy", "dz")
-ROTATION_COLUMNS = ("drx", "dry", "drz")
 SUFFIXES = {".csv": "csv", ".parquet": "parquet"}
 
 
@@ -71,55 +70,31 @@ def parse_scale(text: str) -> dict[str, float]:
 
 
 def scaled_spec(spec: ComplianceSpec, factors: dict[str, float], robot: Robot) -> ComplianceSpec:
-    """``spec`` resolved against ``robot``, with the stiffness of each named element, or of every
-    element of a named beam (its E and G, the beam resolved again), multiplied by its factor [-].
+    """``spec`` resolved against ``robot`` with the stiffness of each named parameter (a 1-DOF
+    element, or a beam, coupled or 6-DOF spring row: all its stiffnesses) multiplied by its
+    factor [-], written by :func:`railflex.calibration.calibrated.calibrated_spec`.
 
     Raises:
-        ParameterError: A name that is neither an element nor a beam (the message lists
-            them), or an element of a beam or a coupled spring named by itself.
+        ParameterError: A name that is not a parameter of ``spec`` (the message lists them).
     """
-    spec = spec.resolved(robot.model, robot.tool_frame)
-    beams = {e.beam.name for e in spec.elements if e.beam is not None}
-    names = set(spec.names)
+    elastic = ElasticModel(robot, spec)
+    valid = [p.name for p in all_parameters(elastic)]
     for name in factors:
-        element = next((e for e in spec.elements if e.name == name), None)
-        if element is None and name not in beams:
+        if name not in valid:
             raise ParameterError(
-                f"--scale {name}: no such element or beam; choose from "
-                f"{', '.join(sorted(names - {e.name for e in spec.elements if e.beam}))}"
-                + (f" or the beams {', '.join(sorted(beams))}" if beams else "")
+                f"--scale {name}: not an element or row of {spec.name!r}; choose from "
+                f"{', '.join(valid)}"
             )
-        if element is not None and (element.beam is not None or element.coupled is not None):
-            group = element.beam.name if element.beam is not None else "its coupled spring"
-            raise ParameterError(
-                f"--scale {name}: scale the whole beam or spring ({group}), not one of its elements"
-            )
-    elements = []
-    for e in spec.elements:
-        if e.beam is not None and e.beam.name in factors:
-            f = factors[e.beam.name]
-            shear = e.beam.shear_modulus_pa
-            beam = replace(
-                e.beam,
-                young_modulus_pa=e.beam.young_modulus_pa * f,
-                shear_modulus_pa=None if shear is None else shear * f,
-            )
-            unresolved = {
-                "stiffness_override_n_per_m": None,
-                "torsional_stiffness_override_nm_per_rad": None,
-            }
-            elements.append(replace(e, beam=beam, **unresolved))
-        elif e.name in factors:
-            f = factors[e.name]
-            if e.torsional_stiffness_override_nm_per_rad is not None:
-                kappa = e.torsional_stiffness_override_nm_per_rad * f
-                elements.append(replace(e, torsional_stiffness_override_nm_per_rad=kappa))
-            else:
-                elements.append(replace(e, stiffness_override_n_per_m=e.stiffness_n_per_m * f))
-        else:
-            elements.append(e)
-    scaled = replace(spec, elements=tuple(elements), name=f"{spec.name}-truth")
-    return scaled.resolved(robot.model, robot.tool_frame)
+    parameters = select_parameters(elastic, ",".join(factors))
+    # x is a compliance (1/kappa) or a factor on the row's compliance: both divide by f
+    x = np.array([p.nominal_x / factors[p.name] for p in parameters])
+    scaled = calibrated_spec(elastic.spec, parameters, x, np.ones(len(parameters), dtype=bool))
+    return replace(
+        scaled,
+        name=f"{spec.name}-truth",
+        description=f"{spec.name} with stiffness factors "
+        + ", ".join(f"{k}={v:g}" for k, v in factors.items()),
+    )
 
 
 def read_poses(path: str | Path, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
@@ -161,28 +136,15 @@ def read_poses(path: str | Path, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
 
 
 def simulate(
-    truth: ElasticModel,
-    positions: np.ndarray,
-    loads: np.ndarray,
-    noise_m: float = 0.0,
-    noise_rad: float = 0.0,
-    seed: int = 0,
-) -> tuple[np.ndarray, np.ndarray]:
-    """(displacements (N, 3) [m], rotations (N, 3) [rad]) of the tool under each row's wrench
-    relative to the same pose unloaded, world axes, with seeded Gaussian noise."""
-    robot = truth.robot
-    shift = np.empty((len(positions), 3))
-    turn = np.empty((len(positions), 3))
-    for i, (x, load) in enumerate(zip(positions, loads, strict=True)):
-        q = robot.q_from_positions(x)
-        loaded = truth.tool_pose(q, static_dtheta(truth, q, load))
-        unloaded = truth.tool_pose(q, static_dtheta(truth, q, np.zeros(3)))
-        shift[i] = loaded.translation - unloaded.translation
-        turn[i] = pin.log3(loaded.rotation @ unloaded.rotation.T)
-    rng = np.random.default_rng(seed)
-    shift += rng.normal(0.0, noise_m, shift.shape) if noise_m > 0 else 0.0
-    turn += rng.normal(0.0, noise_rad, turn.shape) if noise_rad > 0 else 0.0
-    return shift, turn
+    truth: ElasticModel, positions: np.ndarray, loads: np.ndarray, noise_m: float, seed: int
+) -> np.ndarray:
+    """Displacements (N, 3) [m] of the tool under each row's wrench relative to the same pose
+    unloaded, world axes (:class:`railflex.calibration.observation.ExactDisplacement` with
+    the truth's own compliances), plus seeded Gaussian noise of ``noise_m`` [m]."""
+    shift = ExactDisplacement(truth, positions, loads, [])(np.empty(0)).reshape(-1, 3)
+    if noise_m > 0:
+        shift = shift + np.random.default_rng(seed).normal(0.0, noise_m, shift.shape)
+    return shift
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -193,8 +155,6 @@ def build_parser() -> argparse.ArgumentParser:
     add_robot_arguments(parser)
     parser.add_argument("--truth", metavar="SPEC", help="the true compliance: TOML or preset")
     parser.add_argument("--noise", type=float, default=0.0, metavar="M", help="sigma [m]")
-    parser.add_argument("--noise-rad", type=float, default=0.0, metavar="RAD", help="[rad]")
-    parser.add_argument("--rotations", action="store_true", help="also write drx,dry,drz")
     parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     parser.add_argument("--out", metavar="FILE", help="measurements .csv or .parquet")
     parser.add_argument("--compliance", metavar="SPEC", help="nominal spec for --scale")
@@ -225,18 +185,14 @@ def run(args: argparse.Namespace) -> list[str]:
         raise ParameterError("simulating POSES needs --truth SPEC and --out FILE")
     if not (np.isfinite(args.noise) and args.noise >= 0):
         raise ParameterError(f"--noise {args.noise} must be a finite number >= 0 [m]")
-    if not (np.isfinite(args.noise_rad) and args.noise_rad >= 0):
-        raise ParameterError(f"--noise-rad {args.noise_rad} must be a finite number >= 0 [rad]")
     kind = check_output_path(args.out, SUFFIXES)
     truth = ElasticModel(robot, resolve_spec(robot, truth_choice, "static"))
     positions, loads = read_poses(args.poses, robot)
-    shift, turn = simulate(truth, positions, loads, args.noise, args.noise_rad, args.seed)
+    shift = simulate(truth, positions, loads, args.noise, args.seed)
     columns: dict[str, np.ndarray] = {n: positions[:, i] for i, n in enumerate(robot.joint_names)}
     load_names = FORCE_COLUMNS + (MOMENT_COLUMNS if loads.shape[1] == 6 else ())
     columns.update({n: loads[:, i] for i, n in enumerate(load_names)})
     columns.update({n: shift[:, i] for i, n in enumerate(DISPLACEMENT_COLUMNS)})
-    if args.rotations:
-        columns.update({n: turn[:, i] for i, n in enumerate(ROTATION_COLUMNS)})
     if args.noise > 0:
         columns["sigma_m"] = np.full(len(positions), args.noise)
     table = pa.table(columns)

@@ -16,11 +16,12 @@ import pytest
 import simulate_measurements as sim
 from test_compensation import reference_pose
 
+from railflex.calibration import read_measurements
 from railflex.compliance import ElasticModel, resolve_spec
 from railflex.robot import load_robot
 
 RAIL_ARM_JOINTS = ["rail", "yaw1", "yaw2", "pitch1", "pitch2", "roll", "pitch3"]
-FACTORS = {"g_pitch1": 1.3, "l2": 0.7, "carriage.rx": 0.5, "rail_drive": 2.0}
+FACTORS = {"g_pitch1": 1.3, "l2": 0.7, "carriage": 0.5, "rail_drive": 2.0}
 
 
 @cache
@@ -66,15 +67,15 @@ def test_the_truth_is_the_nominal_with_the_factors_on_the_stiffnesses(truth_file
     assert truth.names == nominal.names
     expected = np.ones(len(nominal.names))
     for i, element in enumerate(nominal.elements):
-        name = element.beam.name if element.beam is not None else element.name
-        expected[i] = FACTORS.get(name, 1.0)
-    assert (expected != 1).sum() == 3 + 6  # three 1-DOF elements and the six of beam l2
+        row = element.beam.name if element.beam is not None else element.name.split(".")[0]
+        expected[i] = FACTORS.get(element.name, FACTORS.get(row, 1.0))
+    assert (expected != 1).sum() == 2 + 2 + 6  # two 1-DOF elements, carriage.rx/ry, beam l2
     np.testing.assert_allclose(
         truth.torsional_stiffness / nominal.torsional_stiffness, expected, rtol=1e-12
     )
 
 
-def read_measurements(path: Path) -> pa.Table:
+def read_table(path: Path) -> pa.Table:
     return pq.read_table(path) if path.suffix == ".parquet" else pacsv.read_csv(path)
 
 
@@ -82,14 +83,13 @@ def test_noise_free_measurements_are_the_exact_deflection_difference(tmp_path, t
     poses = tmp_path / "poses.csv"
     q, loads = write_poses(poses, 6, moments=True)
     out = tmp_path / "m.parquet"
-    assert sim.main([str(poses), "--truth", str(truth_file), "--rotations", "--out", str(out)]) == 0
-    table = read_measurements(out)
+    assert sim.main([str(poses), "--truth", str(truth_file), "--out", str(out)]) == 0
+    table = read_table(out)
     assert table.column_names == [
         *RAIL_ARM_JOINTS,
         *sim.FORCE_COLUMNS,
         *sim.MOMENT_COLUMNS,
         *sim.DISPLACEMENT_COLUMNS,
-        *sim.ROTATION_COLUMNS,
     ]  # no sigma_m without noise
     d = np.column_stack([table.column(c).to_numpy() for c in sim.DISPLACEMENT_COLUMNS])
     truth = truth_model(str(truth_file))
@@ -100,6 +100,10 @@ def test_noise_free_measurements_are_the_exact_deflection_difference(tmp_path, t
             d[i], loaded.translation - unloaded.translation, rtol=0, atol=1e-15
         )
     np.testing.assert_array_equal(table.column("mx").to_numpy(), loads[:, 3])
+    read = read_measurements(out, rail_arm())  # the identification's reader takes it as it is
+    np.testing.assert_array_equal(read.displacement_m, d)
+    np.testing.assert_array_equal(read.wrench, loads)
+    np.testing.assert_array_equal(read.positions, q)
 
 
 def test_noisy_measurements_match_the_first_order_deflection_to_the_noise(tmp_path, truth_file):
@@ -112,7 +116,7 @@ def test_noisy_measurements_match_the_first_order_deflection_to_the_noise(tmp_pa
     out = tmp_path / "m.csv"
     argv = [str(poses), "--truth", str(truth_file), "--noise", str(noise), "--seed", "5"]
     assert sim.main([*argv, "--out", str(out)]) == 0
-    table = read_measurements(out)
+    table = read_table(out)
     np.testing.assert_array_equal(table.column("sigma_m").to_numpy(), noise)
     d = np.column_stack([table.column(c).to_numpy() for c in sim.DISPLACEMENT_COLUMNS])
     truth = truth_model(str(truth_file))
@@ -127,17 +131,17 @@ def test_noisy_measurements_match_the_first_order_deflection_to_the_noise(tmp_pa
     assert np.abs(first).max() > 50 * noise  # the deflection is far above the noise
     again = tmp_path / "again.csv"
     assert sim.main([*argv, "--out", str(again)]) == 0
-    assert read_measurements(again).equals(table)  # the seed fixes the noise
+    assert read_table(again).equals(table)  # the seed fixes the noise
     other = tmp_path / "other.csv"
     assert sim.main([*argv[:-1], "6", "--out", str(other)]) == 0
-    assert not read_measurements(other).equals(table)
+    assert not read_table(other).equals(table)
 
 
 @pytest.mark.parametrize(
     ("argv", "words"),
     [
-        (["--compliance", "vjm", "--scale", "nope=2"], "no such element or beam"),
-        (["--compliance", "vjm", "--scale", "l2.rx=2"], "scale the whole beam"),
+        (["--compliance", "vjm", "--scale", "nope=2"], "not an element or row of 'vjm'"),
+        (["--compliance", "vjm", "--scale", "l2.rx=2"], "choose from rail_drive, carriage,"),
         (["--compliance", "vjm", "--scale", "l2=-1"], "must be one number > 0"),
         (["--compliance", "vjm", "--scale", "l2"], "is not NAME=FACTOR"),
         (["--scale", "e3=2"], "go together"),

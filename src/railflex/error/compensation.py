@@ -43,11 +43,6 @@ TOL_RAD = 1e-12
 MAX_ITERATIONS = 30
 
 
-def static_dtheta(elastic: ElasticModel, q: np.ndarray, load: np.ndarray) -> np.ndarray:
-    """dtheta = K^-1 (g_e(q) + J_e^T W), shape (n_e,) [rad], at the configuration ``q`` (nq,)."""
-    return static_force(elastic, q, load) / elastic.spec.torsional_stiffness
-
-
 def pose_residual(pose: pin.SE3, target: pin.SE3) -> np.ndarray:
     """(p - p*, log3(R R*^T)), shape (6,) [m, rad], world axes."""
     return np.concatenate(
