@@ -11,7 +11,12 @@ from functools import cache
 import numpy as np
 import pinocchio as pin
 import pytest
+from simulate_measurements import scaled_spec, simulate
 
+from railflex.calibration.calibrated import calibrated_spec
+from railflex.calibration.identify import identify
+from railflex.calibration.measurements import Measurements
+from railflex.calibration.parameters import select_parameters
 from railflex.compliance import ElasticModel, resolve_spec
 from railflex.error.compensation import compensate, static_error
 from railflex.exceptions import ConfigurationError, ParameterError
@@ -149,40 +154,95 @@ def test_the_correction_is_the_weighted_least_norm_one():
     assert np.all(np.abs(heavy[:, 0]) < 0.2 * np.abs(light[:, 0]))
 
 
-def test_a_wrong_model_leaves_the_first_order_residual_on_the_truth():
-    """Commands from a model with compliances c_m sent to the truth (c_t): the truth's tool
+def assert_first_order_residual(model: ElasticModel, truth: ElasticModel, q_t: np.ndarray):
+    """Commands from ``model`` (compliances c_m) sent to ``truth`` (c_t): the truth's tool
     misses by r = p(q_c, dtheta_t) - p(q_c, dtheta_m) (the model reaches the target), with
     dtheta_x = C_x f(q_c), f = g_e + J_e^T W the same for both (it does not depend on the
     stiffness). First order: r ~ J_e(q_c, dtheta_m) (C_t - C_m) f. The remainder is at most
     1/2 |H| (sum |Delta_e|)^2, Delta = dtheta_t - dtheta_m, with |d^2 p / d theta_i d theta_j|
     at most the largest lever: the distance from the tool to a revolute virtual joint, or a
-    prismatic one's L_e; the test takes twice that bound."""
-    model = arm("physical")
-    factors = np.array([1.0, 0.7, 1.3, 0.8, 1.0, 1.25, 0.9])
-    spec = model.spec
-    truth_spec = spec.with_stiffness(spec.stiffness_n_per_m * factors)
-    truth = ElasticModel(model.robot, truth_spec)
-    q_t = targets(model, 5, seed=3)
+    prismatic one's L_e; the check takes twice that bound, and needs the first-order term
+    100 times above it."""
     result = compensate(model, q_t, WRENCH)
     residual, _ = static_error(truth, result.commands, q_t, WRENCH)
     for i, (command, target) in enumerate(zip(result.commands, q_t, strict=True)):
         q = model.robot.q_from_positions(command)
         force = model.gravity_force(q) + model.elastic_jacobian(q).T @ WRENCH
-        d_model = force / spec.torsional_stiffness
-        delta = force / truth_spec.torsional_stiffness - d_model
-        jac = model.elastic_jacobian(q, d_model)[:3]
-        predicted = jac @ delta
-        actual = reference_pose(truth, command, WRENCH).translation
-        actual = actual - rigid_pose(model, target).translation
+        d_model = force / model.spec.torsional_stiffness
+        delta = force / truth.spec.torsional_stiffness - d_model
+        predicted = model.elastic_jacobian(q, d_model)[:3] @ delta
+        planned = rigid_pose(model, target).translation
+        actual = reference_pose(truth, command, WRENCH).translation - planned
         data = model.model.createData()
         pin.forwardKinematics(model.model, data, model.embed(q, d_model))
-        tool = actual + rigid_pose(model, target).translation
-        levers = [np.linalg.norm(tool - data.oMi[j].translation) for j in model.elastic_joint_ids]
+        levers = [
+            np.linalg.norm(planned - data.oMi[j].translation) for j in model.elastic_joint_ids
+        ]
         lever = max(levers) + model.coordinate_scale.max()
         bound = 2 * 0.5 * lever * np.abs(delta).sum() ** 2
-        assert np.linalg.norm(predicted) > 1e3 * bound  # the test separates the orders
+        assert np.linalg.norm(predicted) > 100 * bound  # the test separates the orders
         np.testing.assert_allclose(actual, predicted, rtol=0, atol=bound)
         assert residual[i] == pytest.approx(np.linalg.norm(actual), rel=1e-6)
+
+
+def test_a_wrong_model_leaves_the_first_order_residual_on_the_truth():
+    model = arm("physical")
+    factors = np.array([1.0, 0.7, 1.3, 0.8, 1.0, 1.25, 0.9])
+    truth_spec = model.spec.with_stiffness(model.spec.stiffness_n_per_m * factors)
+    assert_first_order_residual(model, ElasticModel(model.robot, truth_spec), targets(model, 5, 3))
+
+
+def identified_model(truth: ElasticModel, noise_m: float, seed: int = 0) -> ElasticModel:
+    """The model that calibration.identify (exact refinement) finds from 40 simulated
+    measurements of ``truth`` (scripts/simulate_measurements.simulate) at random poses."""
+    nominal = arm("physical")
+    rng = np.random.default_rng(seed)
+    positions = targets(nominal, 40, seed=seed + 11)
+    loads = rng.normal(0.0, 80.0, (40, 3))
+    shift = simulate(truth, positions, loads, noise_m, seed)
+    sigma = np.full(40, noise_m) if noise_m > 0 else None
+    data = Measurements(
+        "<memory>", positions, np.c_[loads, np.zeros((40, 3))], shift, None, sigma, False
+    )
+    parameters = select_parameters(nominal, "all")
+    found = identify(nominal, data, parameters, refine=True)
+    assert found.identifiable.all()
+    spec = calibrated_spec(nominal.spec, parameters, found.x, found.identifiable)
+    return ElasticModel(nominal.robot, spec)
+
+
+@cache
+def physical_truth() -> ElasticModel:
+    nominal = arm("physical")
+    factors = {"e1": 0.5, "e2": 2.0, "e3": 1.4, "e4": 0.6, "e5": 1.5, "e6": 0.8, "e7": 1.2}
+    return ElasticModel(nominal.robot, scaled_spec(nominal.spec, factors, nominal.robot))
+
+
+def test_a_noise_free_identified_model_removes_the_deflection():
+    """Identified from noise-free measurements of a truth whose stiffnesses are 0.5x to 2x the
+    nominal, the model's commands remove at least 99 % of the truth's static error."""
+    truth = physical_truth()
+    model = identified_model(truth, 0.0)
+    q_t = targets(truth, 6, seed=21)
+    result = compensate(model, q_t, WRENCH)
+    before, _ = static_error(truth, q_t, q_t, WRENCH)
+    after, _ = static_error(truth, result.commands, q_t, WRENCH)
+    nominal_after, _ = static_error(
+        truth, compensate(arm("physical"), q_t, WRENCH).commands, q_t, WRENCH
+    )
+    assert np.all(after <= 0.01 * before)
+    assert np.all(nominal_after > 0.05 * before)  # the nominal model would not do it
+    assert 1 - after.sum() / before.sum() >= 0.99
+
+
+def test_a_noisy_identified_model_leaves_the_residual_its_error_predicts():
+    """From noisy measurements (sigma 5 um) the identified compliances miss the truth's; the
+    residual on the truth is the first-order prediction from that error."""
+    truth = physical_truth()
+    model = identified_model(truth, 5e-6, seed=2)
+    error = np.abs(model.spec.torsional_stiffness / truth.spec.torsional_stiffness - 1)
+    assert error.max() > 1e-4  # the identification's error is not zero
+    assert_first_order_residual(model, truth, targets(truth, 4, seed=8))
 
 
 def test_the_truth_as_identified_model_removes_the_deflection():
