@@ -201,6 +201,8 @@ def test_map_compensate_on_the_same_model(tmp_path, capsys):
     assert list(outside) == [""] * 9
     assert data["static_error_max_m"] == pytest.approx(static.max(), rel=1e-15)
     assert data["compensated_error_mean_m"] == pytest.approx(after.mean(), rel=1e-12)
+    assert data["compensation_not_converged_rows"] == 0
+    assert data["compensation_outside_limits_rows"] == 0
 
 
 def test_map_compensate_evaluated_on_a_truth(tmp_path, capsys):
@@ -246,3 +248,18 @@ def test_map_compensate_bad_input(tmp_path, capsys):
     assert "one per joint" in line
     line = run_error(capsys, "map", *GRID, "--compensate", "--truth", "none.toml", "--out", out)
     assert "none.toml" in line
+
+
+def test_map_compensate_counts_commands_outside_the_limits(tmp_path, capsys):
+    at_limit = TARGETS.copy()
+    at_limit[0, 4] = load_robot("rail_arm").upper_limits[4]  # pitch2 at its upper limit
+    source = write_targets(tmp_path / "q.csv", at_limit)
+    argv = ["map", "--from", str(source), "--compliance", "vjm", "--method", "static", "--load",
+            "0,0,-50", "--no-progress", "--workers", "1", "--compensate"]  # fmt: skip
+    data = run_json(capsys, *argv, "--out", str(tmp_path / "m.csv"))
+    assert data["compensation_outside_limits_rows"] == 1
+    assert data["compensation_not_converged_rows"] == 0
+    outside = pacsv.read_csv(tmp_path / "m.csv").column("command_outside_limits").to_pylist()
+    assert outside[0] == "pitch2" and not any(outside[1:])
+    text = run_cli(capsys, *argv, "--out", str(tmp_path / "m.parquet"))
+    assert "compensation: 0 rows did not converge, 1 commands leave a joint limit" in text

@@ -46,6 +46,7 @@ from railflex.errormap import (
 from railflex.errormap.compensation import CompensationEvaluator
 from railflex.errormap.sampling import parse_grid_axis, parse_hold
 from railflex.errormap.store import check_output_path, parts_dir
+from railflex.errormap.summary import iter_tables
 from railflex.exceptions import ConfigurationError, RailflexError
 from railflex.robot import Robot
 
@@ -360,6 +361,12 @@ def _compensation_summary(args: argparse.Namespace, space: JointSpace) -> dict[s
         out[f"{stem}_max_m"] = stats.error_norm_max_m
         out[f"{stem}_mean_m"] = stats.error_norm_mean_m
         out[f"{stem}_p99_m"] = stats.error_norm_p99_m
+    failed = outside = 0
+    for table in iter_tables(args.out, ["compensation_converged", "command_outside_limits"]):
+        failed += sum(v is not True for v in table.column("compensation_converged").to_pylist())
+        outside += sum(bool(v) for v in table.column("command_outside_limits").to_pylist())
+    out["compensation_not_converged_rows"] = failed
+    out["compensation_outside_limits_rows"] = outside
     return out
 
 
@@ -376,4 +383,13 @@ def _print_compensation(args: argparse.Namespace, space: JointSpace) -> None:
         print(
             f"static error {what} compensation [µm]: max {top * um:.4g}, mean {mean * um:.4g}, "
             f"p99 {p99 * um:.4g}"
+        )
+    failed, outside = (
+        data["compensation_not_converged_rows"],
+        data["compensation_outside_limits_rows"],
+    )
+    if failed or outside:
+        print(
+            f"compensation: {failed} rows did not converge, {outside} commands leave a joint "
+            "limit (columns compensation_converged, command_outside_limits)"
         )
