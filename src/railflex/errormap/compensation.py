@@ -102,8 +102,11 @@ class CompensationEvaluator:
         truth = model if self.truth is None else _elastic(self.robot, self.truth)
         load = None if self.load_n is None else np.array(self.load_n)
         result = compensate(model, positions, load, weights=self.weights)
-        before, _ = static_error(truth, positions, positions, load)
-        after, _ = static_error(truth, result.commands, positions, load)
+        if self.truth is None:  # the solver's own figures, on the same model
+            before, after = result.error_before_m, result.error_after_m
+        else:
+            before, _ = static_error(truth, positions, positions, load)
+            after, _ = static_error(truth, result.commands, positions, load)
         out["static_error_m"] = before
         out["compensated_error_m"] = after
         out["compensation_iterations"] = result.iterations.astype(np.int32)
