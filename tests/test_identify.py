@@ -171,7 +171,8 @@ def _repetitions(sigma_given: bool, reps: int = 200):
     params = select_parameters(elastic, "joints,carriage")
     factors = np.random.default_rng(7).uniform(0.5, 2.0, len(params))
     truth = truth_model(elastic, params, factors)
-    positions, wrenches = random_poses(arm(), 15, seed=8)
+    # 5 rows: 15 equations, 8 parameters, 7 degrees of freedom (Student-t differs from normal)
+    positions, wrenches = random_poses(arm(), 5, seed=8)
     d = displacements(truth, positions, wrenches)
     noise = 0.2e-6
     sigma = np.full(len(d), noise) if sigma_given else None

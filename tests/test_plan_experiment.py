@@ -93,33 +93,32 @@ def test_predicted_std_matches_the_spread_of_identifications():
 
 
 def test_no_single_exchange_improves_the_plan():
+    """The Fedorov exchange's end point: swapping any chosen pose for any Sobol candidate
+    (the same scrambled set, drawn here) does not increase det(A^T A)."""
     plan = planned()
     elastic = vjm()
     robot = elastic.robot
-    parameters = plan.parameters
-    chosen = list(plan.planned.positions)
+    scale = np.array([p.nominal_x for p in plan.parameters])
 
-    def logdet(poses):
-        a = np.vstack(
+    def blocks(poses):
+        return np.array(
             [
-                observation_matrix(elastic, robot.q_from_positions(p), LOAD, parameters)
+                observation_matrix(elastic, robot.q_from_positions(p), LOAD, plan.parameters)
+                * scale
                 for p in poses
             ]
-        ) * np.array([p.nominal_x for p in parameters])
-        return np.linalg.slogdet(a.T @ a)[1]
+        )
 
-    best = logdet(chosen)
-    candidates = qmc.scale(
-        qmc.Sobol(d=robot.nv, scramble=True, seed=0).random_base2(10),
-        robot.lower_limits,
-        robot.upper_limits,
-    )
-    rng = np.random.default_rng(1)
-    for _ in range(60):
-        slot, j = rng.integers(len(chosen)), rng.integers(len(candidates))
-        trial = list(chosen)
-        trial[slot] = candidates[j]
-        assert logdet(trial) <= best + 1e-9
+    chosen = blocks(plan.planned.positions)
+    info = np.einsum("kip,kiq->pq", chosen, chosen)
+    best = np.linalg.slogdet(info)[1]
+    sobol = qmc.Sobol(d=robot.nv, scramble=True, seed=0).random_base2(10)
+    candidates = blocks(qmc.scale(sobol, robot.lower_limits, robot.upper_limits))
+    outer = np.einsum("kip,kiq->kpq", candidates, candidates)
+    for slot in range(plan.count):
+        reduced = info - chosen[slot].T @ chosen[slot]
+        trial = np.linalg.slogdet(reduced[None] + outer)[1]
+        assert trial.max() <= best + 1e-9
 
 
 def test_box_and_joint_limits_hold():
