@@ -342,3 +342,42 @@ def test_params_selection_errors():
         select_parameters(vjm(), "l0.ry")
     with pytest.raises(ParameterError, match="neither all, joints, links, mount nor"):
         select_parameters(vjm(), "nope")
+
+
+def test_coupled_spring_and_paper_elements_round_trip(tmp_path):
+    """A coupled 6x6 guide (one factor on K^-1) with joint springs, and the paper preset's
+    bending/tensile elements (k [N/m]): noise-free recovery and the TOML read back."""
+    from railflex.compliance.spec_file import spec_from_dict
+
+    matrix = np.diag([5e7, 3e7, 3e7, 2e6, 2e6, 1.5e6])
+    matrix[1, 5] = matrix[5, 1] = 2e6  # lateral force couples with yaw
+    rows = [
+        {"name": "guide", "kind": "spring", "joint": "rail", "stiffness_matrix": matrix.tolist()}
+    ]
+    for joint, k in (("yaw1", 18000.0), ("yaw2", 11000.0), ("pitch1", 34000.0), ("pitch2", 9000.0)):
+        rows.append(
+            {"name": f"g_{joint}", "kind": "joint", "joint": joint,
+             "torsional_stiffness_n_m_per_rad": k}
+        )  # fmt: skip
+    for spec in (
+        spec_from_dict({"name": "coupled", "element": rows}),
+        resolve_spec(arm(), "physical"),
+    ):
+        elastic = ElasticModel(arm(), spec)
+        params = all_parameters(elastic)
+        factors = np.random.default_rng(21).uniform(0.5, 2.0, len(params))
+        truth = truth_model(elastic, params, factors)
+        positions, wrenches = random_poses(arm(), 25, seed=22)
+        data = measurements(positions, wrenches, displacements(truth, positions, wrenches))
+        result = identify(elastic, data, params)
+        expected = truth_values(truth, elastic, params)
+        assert np.max(relative_error(result, expected)) < 1e-8
+        path = write_calibrated(
+            tmp_path / "c.toml",
+            calibrated_spec(elastic.spec, params, result.x, result.identifiable),
+            result,
+        )
+        back = ElasticModel(arm(), resolve_spec(arm(), str(path)))
+        np.testing.assert_allclose(
+            back.spec.torsional_stiffness, truth.spec.torsional_stiffness, rtol=1e-8
+        )
