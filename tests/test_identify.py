@@ -381,3 +381,12 @@ def test_coupled_spring_and_paper_elements_round_trip(tmp_path):
         np.testing.assert_allclose(
             back.spec.torsional_stiffness, truth.spec.torsional_stiffness, rtol=1e-8
         )
+
+
+def test_paper_elements_are_reported_in_newton_per_metre():
+    elastic = ElasticModel(arm(), resolve_spec(arm(), "physical"))
+    for p in all_parameters(elastic):
+        e = elastic.spec.elements[p.members[0]]
+        assert e.kind in ("bending", "tensile") and p.unit == "N/m"
+        assert p.nominal == e.stiffness_n_per_m  # k = 3 E I / L^3 or E A / L
+        np.testing.assert_allclose(p.value(p.nominal_x), e.stiffness_n_per_m, rtol=1e-14)
