@@ -94,6 +94,17 @@ def measurements(positions, wrenches, d, sigma=None, rotation=None) -> Measureme
     return Measurements("synthetic", positions, wrenches, d, rotation, sigma, True)
 
 
+def recovered(elastic: ElasticModel, factor_seed: int, pose_seed: int, rows: int):
+    """(params, truth, result): every parameter's stiffness scaled by a seeded factor in
+    [0.5, 2], identified from noise-free first-order displacements at random poses."""
+    params = all_parameters(elastic)
+    factors = np.random.default_rng(factor_seed).uniform(0.5, 2.0, len(params))
+    truth = truth_model(elastic, params, factors)
+    positions, wrenches = random_poses(arm(), rows, seed=pose_seed)
+    data = measurements(positions, wrenches, displacements(truth, positions, wrenches))
+    return params, truth, identify(elastic, data, params)
+
+
 def relative_error(result, truth_vals):
     values = np.array([row["value"] for row in result.parameter_rows()])
     return np.abs(values / truth_vals - 1)
@@ -286,12 +297,7 @@ def test_cross_validation_against_a_plain_lstsq_split():
 
 def test_round_trip_calibrated_toml_to_analyze(tmp_path):
     elastic = vjm()
-    params = all_parameters(elastic)
-    factors = np.random.default_rng(14).uniform(0.5, 2.0, len(params))
-    truth = truth_model(elastic, params, factors)
-    positions, wrenches = random_poses(arm(), 30, seed=15)
-    data = measurements(positions, wrenches, displacements(truth, positions, wrenches))
-    result = identify(elastic, data, params)
+    params, truth, result = recovered(elastic, 14, 15, 30)
     spec = calibrated_spec(elastic.spec, params, result.x, result.identifiable)
     path = write_calibrated(tmp_path / "calibrated.toml", spec, result)
     text = path.read_text()
@@ -364,12 +370,7 @@ def test_coupled_spring_and_paper_elements_round_trip(tmp_path):
         resolve_spec(arm(), "physical"),
     ):
         elastic = ElasticModel(arm(), spec)
-        params = all_parameters(elastic)
-        factors = np.random.default_rng(21).uniform(0.5, 2.0, len(params))
-        truth = truth_model(elastic, params, factors)
-        positions, wrenches = random_poses(arm(), 25, seed=22)
-        data = measurements(positions, wrenches, displacements(truth, positions, wrenches))
-        result = identify(elastic, data, params)
+        params, truth, result = recovered(elastic, 21, 22, 25)
         expected = truth_values(truth, elastic, params)
         assert np.max(relative_error(result, expected)) < 1e-8
         path = write_calibrated(

@@ -145,12 +145,10 @@ def bounded_fit(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Identification:
-    """The result of :func:`identify` (SI units; x as in :class:`Parameter`).
+class Fit:
+    """One fit of a :class:`LinearProblem`.
 
     Attributes:
-        source: The measurements file.
-        parameters: The chosen parameters (P).
         x: Fitted x (nominal where unidentifiable), shape (P,).
         std_x: Standard error of x, shape (P,) (NaN where unidentifiable).
         ci_x: 95 % interval of x, shape (P, 2) (NaN where unidentifiable).
@@ -158,13 +156,34 @@ class Identification:
         rank: Rank of the scaled observation matrix of all P parameters.
         condition_number: Of the scaled observation matrix of the identified parameters.
         sigma_m: sigma [m]: 1 per unit weight when given per row, else the estimate.
+        residual_m: Rows' residual vectors with the fitted model, shape (N, 3) [m].
+        cv_rms_m: k-fold cross-validated RMS [m] (NaN with no folds).
+    """
+
+    x: np.ndarray
+    std_x: np.ndarray
+    ci_x: np.ndarray
+    identifiable: np.ndarray
+    rank: int
+    condition_number: float
+    sigma_m: float
+    residual_m: np.ndarray
+    cv_rms_m: float
+
+
+@dataclass(frozen=True)
+class Identification:
+    """The result of :func:`identify` (SI units; x as in :class:`Parameter`).
+
+    Attributes:
+        source: The measurements file.
+        parameters: The chosen parameters (P).
+        fit: The fit (x, its standard errors and intervals, identifiability, residuals).
         sigma_given: True when the file gives sigma_m (normal intervals), else Student-t.
         dof: 3N - P_identified.
         residual_before_m: Rows' residual vectors with the nominal model, shape (N, 3) [m].
-        residual_after_m: With the fitted model, shape (N, 3) [m].
         measured_m: The measured displacements, shape (N, 3) [m].
-        cv_rms_m: k-fold cross-validated RMS [m] (NaN with no folds).
-        folds: k.
+        folds: k of the cross-validation.
         refined: True when the exact-model refinement ran.
         linearisation_gap_m: RMS over rows of the exact model's displacement minus the
             first-order one at the fitted x [m]: when it is not small against the residual,
@@ -173,22 +192,58 @@ class Identification:
 
     source: str
     parameters: list[Parameter]
-    x: np.ndarray
-    std_x: np.ndarray
-    ci_x: np.ndarray
-    identifiable: np.ndarray
-    rank: int
-    condition_number: float
-    sigma_m: float
+    fit: Fit
     sigma_given: bool
     dof: int
     residual_before_m: np.ndarray
-    residual_after_m: np.ndarray
     measured_m: np.ndarray
-    cv_rms_m: float
     folds: int
     refined: bool
     linearisation_gap_m: float
+
+    @property
+    def x(self) -> np.ndarray:
+        """Fitted x (nominal where unidentifiable), shape (P,)."""
+        return self.fit.x
+
+    @property
+    def std_x(self) -> np.ndarray:
+        """Standard error of x, shape (P,) (NaN where unidentifiable)."""
+        return self.fit.std_x
+
+    @property
+    def ci_x(self) -> np.ndarray:
+        """95 % interval of x, shape (P, 2) (NaN where unidentifiable)."""
+        return self.fit.ci_x
+
+    @property
+    def identifiable(self) -> np.ndarray:
+        return self.fit.identifiable
+
+    @property
+    def rank(self) -> int:
+        """Rank of the scaled observation matrix of all P parameters."""
+        return self.fit.rank
+
+    @property
+    def condition_number(self) -> float:
+        """Of the scaled observation matrix of the identified parameters [1]."""
+        return self.fit.condition_number
+
+    @property
+    def sigma_m(self) -> float:
+        """sigma [m]: 1 per unit weight when given per row, else the estimate."""
+        return self.fit.sigma_m
+
+    @property
+    def residual_after_m(self) -> np.ndarray:
+        """Rows' residual vectors with the fitted model, shape (N, 3) [m]."""
+        return self.fit.residual_m
+
+    @property
+    def cv_rms_m(self) -> float:
+        """k-fold cross-validated RMS [m] (NaN with no folds)."""
+        return self.fit.cv_rms_m
 
     @property
     def rms_before_m(self) -> float:
@@ -276,22 +331,6 @@ def _interval(p: Parameter, ci: np.ndarray) -> list[float | None]:
         return [float(ci[0]), float(ci[1])]
     low, high = p.value(ci[1]), p.value(ci[0])
     return [_finite_or_none(low), _finite_or_none(high)]
-
-
-@dataclass(frozen=True)
-class Fit:
-    """One fit of :class:`LinearProblem` (fields as in :class:`Identification`; residual
-    (N, 3) [m])."""
-
-    x: np.ndarray
-    std_x: np.ndarray
-    ci_x: np.ndarray
-    identifiable: np.ndarray
-    rank: int
-    condition_number: float
-    sigma_m: float
-    residual_m: np.ndarray
-    cv_rms_m: float
 
 
 def fit(
@@ -432,19 +471,11 @@ def identify(
     return Identification(
         source=measurements.path,
         parameters=parameters,
-        x=result.x,
-        std_x=result.std_x,
-        ci_x=result.ci_x,
-        identifiable=result.identifiable,
-        rank=result.rank,
-        condition_number=result.condition_number,
-        sigma_m=result.sigma_m,
+        fit=result,
         sigma_given=problem.sigma_given,
         dof=int(3 * measurements.count - result.identifiable.sum()),
         residual_before_m=before,
-        residual_after_m=result.residual_m,
         measured_m=measured,
-        cv_rms_m=result.cv_rms_m,
         folds=min(folds, measurements.count),
         refined=refine,
         linearisation_gap_m=_rms(gap.reshape(-1, 3)),

@@ -7,6 +7,9 @@ exact model (``--refine``); see :mod:`railflex.calibration.identify`.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 from railflex.calibration.calibrated import calibrated_spec, write_calibrated
 from railflex.calibration.identify import Identification, identify
@@ -87,14 +90,32 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         spec = calibrated_spec(elastic.spec, parameters, result.x, result.identifiable)
         written = write_calibrated(args.out, spec, result)
-    if args.json:
-        data = result.to_dict()
-        data["robot"] = robot.name
-        data["compliance"] = elastic.spec.name
-        data["out"] = None if written is None else str(written)
-        emit_json(data)
+    return report(
+        args.json,
+        result.to_dict(),
+        robot.name,
+        elastic.spec.name,
+        written,
+        lambda: print_identification(result, robot.name, elastic.spec.name),
+    )
+
+
+def report(
+    as_json: bool,
+    data: dict[str, Any],
+    robot: str,
+    compliance: str,
+    written: Path | None,
+    print_text: Callable[[], None],
+) -> int:
+    """Print ``data`` as JSON (with ``robot``, ``compliance`` and ``out``) or as text, then
+    the file written; exit code 0."""
+    if as_json:
+        emit_json(
+            {**data, "robot": robot, "compliance": compliance, "out": written and str(written)}
+        )
         return 0
-    print_identification(result, robot.name, elastic.spec.name)
+    print_text()
     if written is not None:
         print(f"wrote {written}")
     return 0

@@ -18,12 +18,11 @@ from railflex.cli.common import (
     add_json_argument,
     add_robot_arguments,
     elastic_from_args,
-    emit_json,
     parse_floats,
     parse_range,
     robot_from_args,
 )
-from railflex.cli.identify import add_params_argument
+from railflex.cli.identify import add_params_argument, report
 from railflex.error.load import LOAD_SIZES
 from railflex.exceptions import ParameterError
 
@@ -106,17 +105,14 @@ def run(args: argparse.Namespace) -> int:
     written = None
     if args.out is not None:
         written = write_poses(args.out, robot, plan.planned.positions, plan.load)
-    if args.json:
-        data = plan.to_dict()
-        data["robot"] = robot.name
-        data["compliance"] = elastic.spec.name
-        data["out"] = None if written is None else str(written)
-        emit_json(data)
-        return 0
-    print_plan(plan, robot.name, elastic.spec.name)
-    if written is not None:
-        print(f"wrote {written}")
-    return 0
+    return report(
+        args.json,
+        plan.to_dict(),
+        robot.name,
+        elastic.spec.name,
+        written,
+        lambda: print_plan(plan, robot.name, elastic.spec.name),
+    )
 
 
 def print_plan(plan: Plan, robot: str, compliance: str) -> None:
