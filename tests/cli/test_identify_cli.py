@@ -57,7 +57,7 @@ def test_json_on_the_sample_recovers_the_truth_within_its_intervals(capsys):
     )  # fmt: skip
     assert KEYS <= set(data)
     assert data["rows"] == 16 and data["unidentifiable"] == []
-    assert data["interval"] == "normal"  # the sample gives sigma_m
+    assert data["interval"] == "normal" and data["sigma_m"] is None  # the sample gives sigma_m
     assert data["explained_fraction"] > 0.999
     assert data["rms_after_m"] < 0.05 * data["rms_before_m"]
     inside = 0

@@ -308,7 +308,7 @@ class Identification:
             "unidentifiable": self.unidentifiable,
             "rows": int(self.measured_m.shape[0]),
             "largest_residuals": [{"row": r, "residual_m": v} for r, v in self.largest_residuals()],
-            "sigma_m": self.sigma_m,
+            "sigma_m": None if self.sigma_given else self.sigma_m,  # estimated only
             "sigma_source": "sigma_m column" if self.sigma_given else "residuals",
             "interval": self.interval,
             "dof": self.dof,
