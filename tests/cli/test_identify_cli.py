@@ -194,3 +194,22 @@ def test_bad_options(capsys, argv, message):
 def test_missing_file(capsys, tmp_path):
     line = run_error(capsys, "identify", str(tmp_path / "none.csv"))
     assert "does not exist" in line
+
+
+def test_a_misfit_model_says_its_intervals_are_too_narrow(capsys):
+    """The sample's gearboxes are off, the links are not: fitting the links alone leaves
+    residuals far above sigma_m, and a beam the data pushes to zero compliance is at the bound."""
+    text = run_cli(capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "links")
+    assert "times the given sigma_m" in text and "the intervals are too narrow" in text
+    data = run_json(capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "links")
+    assert data["chi2_per_dof"] > 100
+    assert any(p["at_bound"] for p in data["parameters"])
+    assert "at the bound 0 (rigid)" in text
+    good = run_json(
+        capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "joints,mount",
+        "--refine",
+    )  # fmt: skip
+    assert 0.5 < good["chi2_per_dof"] < 2  # the sample's noise is its sigma_m
+    assert not any(p["at_bound"] for p in good["parameters"])
+    removed = 1 - good["rms_after_m"] ** 2 / good["rms_before_m"] ** 2
+    assert good["removed_fraction"] == pytest.approx(removed, rel=1e-12)

@@ -42,6 +42,8 @@ RANK_RTOL = 1e-8
 NULL_SPACE_TOL = 1e-3
 #: Rows whose scaled observations are below this fraction of the largest row's have no effect.
 ROW_RTOL = 1e-12
+#: A fitted x at most this fraction of its nominal is at the bound x >= 0 (rigid).
+AT_BOUND_RTOL = 1e-9
 #: Number of largest residual rows reported.
 LARGEST = 5
 
@@ -158,6 +160,7 @@ class Fit:
         sigma_m: sigma [m]: 1 per unit weight when given per row, else the estimate.
         residual_m: Rows' residual vectors with the fitted model, shape (N, 3) [m].
         cv_rms_m: k-fold cross-validated RMS [m] (NaN with no folds).
+        weighted_rss: |W^(1/2) r|^2 [1 with sigma_m, else m^2].
     """
 
     x: np.ndarray
@@ -169,6 +172,7 @@ class Fit:
     sigma_m: float
     residual_m: np.ndarray
     cv_rms_m: float
+    weighted_rss: float
 
 
 @dataclass(frozen=True)
@@ -259,6 +263,20 @@ class Identification:
         return float(1 - np.sum(self.residual_after_m**2) / np.sum(self.measured_m**2))
 
     @property
+    def removed_fraction(self) -> float:
+        """1 - |r_after|^2 / |r_before|^2 [1]: the share of the nominal model's misfit removed."""
+        before = float(np.sum(self.residual_before_m**2))
+        return float(1 - np.sum(self.residual_after_m**2) / before) if before > 0 else 0.0
+
+    @property
+    def chi2_per_dof(self) -> float | None:
+        """|W^(1/2) r|^2 / (3N - P) [1] with the given sigma_m (about 1 when the model and the
+        sigma hold; much larger: the intervals are too narrow), None without sigma_m."""
+        if not self.sigma_given:
+            return None
+        return self.fit.weighted_rss / self.dof if self.dof > 0 else None
+
+    @property
     def unidentifiable(self) -> list[str]:
         return [p.name for p, ok in zip(self.parameters, self.identifiable, strict=True) if not ok]
 
@@ -290,6 +308,7 @@ class Identification:
                 "ci95": _interval(p, self.ci_x[i]) if ok else None,
                 "unit": p.unit,
                 "identifiable": ok,
+                "at_bound": bool(ok and self.x[i] <= AT_BOUND_RTOL * p.nominal_x),
             }
             out.append(row)
         return out
@@ -303,6 +322,8 @@ class Identification:
             "cv_rms_m": _finite_or_none(self.cv_rms_m),
             "cv_folds": self.folds,
             "explained_fraction": self.explained_fraction,
+            "removed_fraction": self.removed_fraction,
+            "chi2_per_dof": self.chi2_per_dof,
             "condition_number": _finite_or_none(self.condition_number),
             "rank": self.rank,
             "unidentifiable": self.unidentifiable,
@@ -355,10 +376,11 @@ def fit(
         x, residual, jac = _refine(exact, x, keep, w, measured_m)
     wj = jac * w[:, None]
     dof = a.shape[0] - int(keep.sum())
+    rss = float(np.sum((residual * w) ** 2))
     if problem.sigma_given:
         sigma2, quantile = 1.0, float(stats.norm.ppf(0.975))
     else:
-        sigma2 = float(np.sum((residual * w) ** 2) / dof)
+        sigma2 = rss / dof
         quantile = float(stats.t.ppf(0.975, dof))
     norms = np.linalg.norm(wj, axis=0)
     _, s, vt = np.linalg.svd(wj / norms, full_matrices=False)
@@ -371,7 +393,7 @@ def fit(
     condition = float(s[0] / s[-1]) if keep.any() else float(np.inf)
     cv = cross_validated_rms(problem, measured_m, keep, folds, seed, exact) if folds else np.nan
     return Fit(
-        x, std, ci, keep, rank, condition, float(np.sqrt(sigma2)), residual.reshape(-1, 3), cv
+        x, std, ci, keep, rank, condition, float(np.sqrt(sigma2)), residual.reshape(-1, 3), cv, rss
     )
 
 

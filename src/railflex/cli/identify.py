@@ -11,6 +11,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from railflex.calibration.calibrated import calibrated_spec, write_calibrated
 from railflex.calibration.identify import Identification, identify
 from railflex.calibration.measurements import read_measurements
@@ -27,6 +29,8 @@ from railflex.exceptions import ParameterError
 
 #: The linearisation gap above this fraction of the residual RMS prints a hint to --refine.
 REFINE_HINT_RATIO = 0.1
+#: A chi2 per degree of freedom above this (with sigma_m given) prints a note.
+CHI2_NOTE = 4.0
 
 
 def add_params_argument(parser: argparse.ArgumentParser) -> None:
@@ -143,6 +147,8 @@ def print_identification(result: Identification, robot: str, compliance: str) ->
             ci = p["ci95"]
             band = f"[{_number(ci[0])}, {_number(ci[1]) if ci[1] is not None else 'inf'}]"
             value, std = _number(p["value"]), _number(p["std_error"])
+            if p["at_bound"]:
+                band = "at the bound 0 (rigid)"
         else:
             band, value, std = "not identifiable: kept nominal", _number(p["value"]), "-"
         unit = p["unit"] if p["unit"] != "1" else "1 (factor on the compliance)"
@@ -158,6 +164,14 @@ def print_identification(result: Identification, robot: str, compliance: str) ->
         f"{_number(data['condition_number'], '.4g')} (column-scaled)"
         + (f"; unidentifiable: {', '.join(result.unidentifiable)}" if result.unidentifiable else "")
     )
+    print(f"the fit removes {100 * result.removed_fraction:.4g} % of the nominal model's misfit")
+    chi2 = result.chi2_per_dof
+    if chi2 is not None and chi2 > CHI2_NOTE:
+        print(
+            f"note: the weighted residuals are {np.sqrt(chi2):.3g} times the given sigma_m "
+            f"(chi2 per dof {chi2:.3g}): the model misses something (other parameters, a "
+            "nonlinear effect) or sigma_m is too small, and the intervals are too narrow"
+        )
     rows = ", ".join(f"row {r}: {v * 1e6:.3g} um" for r, v in result.largest_residuals())
     print(f"largest residuals: {rows}")
     gap = result.linearisation_gap_m
