@@ -213,3 +213,13 @@ def test_a_misfit_model_says_its_intervals_are_too_narrow(capsys):
     assert not any(p["at_bound"] for p in good["parameters"])
     removed = 1 - good["rms_after_m"] ** 2 / good["rms_before_m"] ** 2
     assert good["removed_fraction"] == pytest.approx(removed, rel=1e-12)
+
+
+def test_a_parameter_at_the_bound_is_not_written(capsys, tmp_path):
+    out = tmp_path / "c.toml"
+    line = run_error(
+        capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "links",
+        "--out", str(out),
+    )  # fmt: skip
+    assert "parameter 'l3' was identified at the bound 0" in line
+    assert not out.exists()

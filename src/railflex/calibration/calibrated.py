@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from railflex.calibration.identify import Identification
+from railflex.calibration.identify import AT_BOUND_RTOL, Identification
 from railflex.calibration.parameters import Parameter
 from railflex.compliance.element import ComplianceElement
 from railflex.compliance.spec import ComplianceSpec
@@ -60,17 +60,18 @@ def calibrated_spec(
     """``spec`` (resolved) with the identified parameters' values x (P,) (see the module).
 
     Raises:
-        ParameterError: an identified value at the bound 0 (a rigid element or row), which a
-            spec cannot hold; leave that parameter out of ``--params``.
+        ParameterError: an identified value at the bound 0 (x <= 1e-9 of nominal: a rigid
+            element or row); leave that parameter out of ``--params``.
     """
     elements = list(spec.elements)
     for p, value, ok in zip(parameters, np.asarray(x, dtype=float), identifiable, strict=True):
         if not ok:
             continue
-        if value <= 0:
+        if value <= AT_BOUND_RTOL * p.nominal_x:
             raise ParameterError(
-                f"parameter {p.name!r} was identified at the bound 0 (rigid), which a "
-                "compliance file cannot hold; leave it out of --params"
+                f"parameter {p.name!r} was identified at the bound 0 (rigid: x = {value:.3g}), "
+                "which a compliance file should not hold; check the fit's note or leave it out "
+                "of --params"
             )
         members = [elements[i] for i in p.members]
         if p.kind == "stiffness":
