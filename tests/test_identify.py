@@ -94,6 +94,17 @@ def measurements(positions, wrenches, d, sigma=None, rotation=None) -> Measureme
     return Measurements("synthetic", positions, wrenches, d, rotation, sigma, True)
 
 
+def recovered(elastic: ElasticModel, factor_seed: int, pose_seed: int, rows: int):
+    """(params, truth, result): every parameter's stiffness scaled by a seeded factor in
+    [0.5, 2], identified from noise-free first-order displacements at random poses."""
+    params = all_parameters(elastic)
+    factors = np.random.default_rng(factor_seed).uniform(0.5, 2.0, len(params))
+    truth = truth_model(elastic, params, factors)
+    positions, wrenches = random_poses(arm(), rows, seed=pose_seed)
+    data = measurements(positions, wrenches, displacements(truth, positions, wrenches))
+    return params, truth, identify(elastic, data, params)
+
+
 def relative_error(result, truth_vals):
     values = np.array([row["value"] for row in result.parameter_rows()])
     return np.abs(values / truth_vals - 1)
@@ -171,7 +182,8 @@ def _repetitions(sigma_given: bool, reps: int = 200):
     params = select_parameters(elastic, "joints,carriage")
     factors = np.random.default_rng(7).uniform(0.5, 2.0, len(params))
     truth = truth_model(elastic, params, factors)
-    positions, wrenches = random_poses(arm(), 15, seed=8)
+    # 5 rows: 15 equations, 8 parameters, 7 degrees of freedom (Student-t differs from normal)
+    positions, wrenches = random_poses(arm(), 5, seed=8)
     d = displacements(truth, positions, wrenches)
     noise = 0.2e-6
     sigma = np.full(len(d), noise) if sigma_given else None
@@ -285,12 +297,7 @@ def test_cross_validation_against_a_plain_lstsq_split():
 
 def test_round_trip_calibrated_toml_to_analyze(tmp_path):
     elastic = vjm()
-    params = all_parameters(elastic)
-    factors = np.random.default_rng(14).uniform(0.5, 2.0, len(params))
-    truth = truth_model(elastic, params, factors)
-    positions, wrenches = random_poses(arm(), 30, seed=15)
-    data = measurements(positions, wrenches, displacements(truth, positions, wrenches))
-    result = identify(elastic, data, params)
+    params, truth, result = recovered(elastic, 14, 15, 30)
     spec = calibrated_spec(elastic.spec, params, result.x, result.identifiable)
     path = write_calibrated(tmp_path / "calibrated.toml", spec, result)
     text = path.read_text()
@@ -341,3 +348,46 @@ def test_params_selection_errors():
         select_parameters(vjm(), "l0.ry")
     with pytest.raises(ParameterError, match="neither all, joints, links, mount nor"):
         select_parameters(vjm(), "nope")
+
+
+def test_coupled_spring_and_paper_elements_round_trip(tmp_path):
+    """A coupled 6x6 guide (one factor on K^-1) with joint springs, and the paper preset's
+    bending/tensile elements (k [N/m]): noise-free recovery and the TOML read back."""
+    from railflex.compliance.spec_file import spec_from_dict
+
+    matrix = np.diag([5e7, 3e7, 3e7, 2e6, 2e6, 1.5e6])
+    matrix[1, 5] = matrix[5, 1] = 2e6  # lateral force couples with yaw
+    rows = [
+        {"name": "guide", "kind": "spring", "joint": "rail", "stiffness_matrix": matrix.tolist()}
+    ]
+    for joint, k in (("yaw1", 18000.0), ("yaw2", 11000.0), ("pitch1", 34000.0), ("pitch2", 9000.0)):
+        rows.append(
+            {"name": f"g_{joint}", "kind": "joint", "joint": joint,
+             "torsional_stiffness_n_m_per_rad": k}
+        )  # fmt: skip
+    for spec in (
+        spec_from_dict({"name": "coupled", "element": rows}),
+        resolve_spec(arm(), "physical"),
+    ):
+        elastic = ElasticModel(arm(), spec)
+        params, truth, result = recovered(elastic, 21, 22, 25)
+        expected = truth_values(truth, elastic, params)
+        assert np.max(relative_error(result, expected)) < 1e-8
+        path = write_calibrated(
+            tmp_path / "c.toml",
+            calibrated_spec(elastic.spec, params, result.x, result.identifiable),
+            result,
+        )
+        back = ElasticModel(arm(), resolve_spec(arm(), str(path)))
+        np.testing.assert_allclose(
+            back.spec.torsional_stiffness, truth.spec.torsional_stiffness, rtol=1e-8
+        )
+
+
+def test_paper_elements_are_reported_in_newton_per_metre():
+    elastic = ElasticModel(arm(), resolve_spec(arm(), "physical"))
+    for p in all_parameters(elastic):
+        e = elastic.spec.elements[p.members[0]]
+        assert e.kind in ("bending", "tensile") and p.unit == "N/m"
+        assert p.nominal == e.stiffness_n_per_m  # k = 3 E I / L^3 or E A / L
+        np.testing.assert_allclose(p.value(p.nominal_x), e.stiffness_n_per_m, rtol=1e-14)

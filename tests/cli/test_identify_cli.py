@@ -57,7 +57,7 @@ def test_json_on_the_sample_recovers_the_truth_within_its_intervals(capsys):
     )  # fmt: skip
     assert KEYS <= set(data)
     assert data["rows"] == 16 and data["unidentifiable"] == []
-    assert data["interval"] == "normal"  # the sample gives sigma_m
+    assert data["interval"] == "normal" and data["sigma_m"] is None  # the sample gives sigma_m
     assert data["explained_fraction"] > 0.999
     assert data["rms_after_m"] < 0.05 * data["rms_before_m"]
     inside = 0
@@ -194,3 +194,32 @@ def test_bad_options(capsys, argv, message):
 def test_missing_file(capsys, tmp_path):
     line = run_error(capsys, "identify", str(tmp_path / "none.csv"))
     assert "does not exist" in line
+
+
+def test_a_misfit_model_says_its_intervals_are_too_narrow(capsys):
+    """The sample's gearboxes are off, the links are not: fitting the links alone leaves
+    residuals far above sigma_m, and a beam the data pushes to zero compliance is at the bound."""
+    text = run_cli(capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "links")
+    assert "times the given sigma_m" in text and "the intervals are too narrow" in text
+    data = run_json(capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "links")
+    assert data["chi2_per_dof"] > 100
+    assert any(p["at_bound"] for p in data["parameters"])
+    assert "at the bound 0 (rigid)" in text
+    good = run_json(
+        capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "joints,mount",
+        "--refine",
+    )  # fmt: skip
+    assert 0.5 < good["chi2_per_dof"] < 2  # the sample's noise is its sigma_m
+    assert not any(p["at_bound"] for p in good["parameters"])
+    removed = 1 - good["rms_after_m"] ** 2 / good["rms_before_m"] ** 2
+    assert good["removed_fraction"] == pytest.approx(removed, rel=1e-12)
+
+
+def test_a_parameter_at_the_bound_is_not_written(capsys, tmp_path):
+    out = tmp_path / "c.toml"
+    line = run_error(
+        capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "links",
+        "--out", str(out),
+    )  # fmt: skip
+    assert "parameter 'l3' was identified at the bound 0" in line
+    assert not out.exists()

@@ -42,6 +42,8 @@ RANK_RTOL = 1e-8
 NULL_SPACE_TOL = 1e-3
 #: Rows whose scaled observations are below this fraction of the largest row's have no effect.
 ROW_RTOL = 1e-12
+#: A fitted x at most this fraction of its nominal is at the bound x >= 0 (rigid).
+AT_BOUND_RTOL = 1e-9
 #: Number of largest residual rows reported.
 LARGEST = 5
 
@@ -145,12 +147,10 @@ def bounded_fit(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Identification:
-    """The result of :func:`identify` (SI units; x as in :class:`Parameter`).
+class Fit:
+    """One fit of a :class:`LinearProblem`.
 
     Attributes:
-        source: The measurements file.
-        parameters: The chosen parameters (P).
         x: Fitted x (nominal where unidentifiable), shape (P,).
         std_x: Standard error of x, shape (P,) (NaN where unidentifiable).
         ci_x: 95 % interval of x, shape (P, 2) (NaN where unidentifiable).
@@ -158,13 +158,36 @@ class Identification:
         rank: Rank of the scaled observation matrix of all P parameters.
         condition_number: Of the scaled observation matrix of the identified parameters.
         sigma_m: sigma [m]: 1 per unit weight when given per row, else the estimate.
+        residual_m: Rows' residual vectors with the fitted model, shape (N, 3) [m].
+        cv_rms_m: k-fold cross-validated RMS [m] (NaN with no folds).
+        weighted_rss: |W^(1/2) r|^2 [1 with sigma_m, else m^2].
+    """
+
+    x: np.ndarray
+    std_x: np.ndarray
+    ci_x: np.ndarray
+    identifiable: np.ndarray
+    rank: int
+    condition_number: float
+    sigma_m: float
+    residual_m: np.ndarray
+    cv_rms_m: float
+    weighted_rss: float
+
+
+@dataclass(frozen=True)
+class Identification:
+    """The result of :func:`identify` (SI units; x as in :class:`Parameter`).
+
+    Attributes:
+        source: The measurements file.
+        parameters: The chosen parameters (P).
+        fit: The fit (x, its standard errors and intervals, identifiability, residuals).
         sigma_given: True when the file gives sigma_m (normal intervals), else Student-t.
         dof: 3N - P_identified.
         residual_before_m: Rows' residual vectors with the nominal model, shape (N, 3) [m].
-        residual_after_m: With the fitted model, shape (N, 3) [m].
         measured_m: The measured displacements, shape (N, 3) [m].
-        cv_rms_m: k-fold cross-validated RMS [m] (NaN with no folds).
-        folds: k.
+        folds: k of the cross-validation.
         refined: True when the exact-model refinement ran.
         linearisation_gap_m: RMS over rows of the exact model's displacement minus the
             first-order one at the fitted x [m]: when it is not small against the residual,
@@ -173,22 +196,58 @@ class Identification:
 
     source: str
     parameters: list[Parameter]
-    x: np.ndarray
-    std_x: np.ndarray
-    ci_x: np.ndarray
-    identifiable: np.ndarray
-    rank: int
-    condition_number: float
-    sigma_m: float
+    fit: Fit
     sigma_given: bool
     dof: int
     residual_before_m: np.ndarray
-    residual_after_m: np.ndarray
     measured_m: np.ndarray
-    cv_rms_m: float
     folds: int
     refined: bool
     linearisation_gap_m: float
+
+    @property
+    def x(self) -> np.ndarray:
+        """Fitted x (nominal where unidentifiable), shape (P,)."""
+        return self.fit.x
+
+    @property
+    def std_x(self) -> np.ndarray:
+        """Standard error of x, shape (P,) (NaN where unidentifiable)."""
+        return self.fit.std_x
+
+    @property
+    def ci_x(self) -> np.ndarray:
+        """95 % interval of x, shape (P, 2) (NaN where unidentifiable)."""
+        return self.fit.ci_x
+
+    @property
+    def identifiable(self) -> np.ndarray:
+        return self.fit.identifiable
+
+    @property
+    def rank(self) -> int:
+        """Rank of the scaled observation matrix of all P parameters."""
+        return self.fit.rank
+
+    @property
+    def condition_number(self) -> float:
+        """Of the scaled observation matrix of the identified parameters [1]."""
+        return self.fit.condition_number
+
+    @property
+    def sigma_m(self) -> float:
+        """sigma [m]: 1 per unit weight when given per row, else the estimate."""
+        return self.fit.sigma_m
+
+    @property
+    def residual_after_m(self) -> np.ndarray:
+        """Rows' residual vectors with the fitted model, shape (N, 3) [m]."""
+        return self.fit.residual_m
+
+    @property
+    def cv_rms_m(self) -> float:
+        """k-fold cross-validated RMS [m] (NaN with no folds)."""
+        return self.fit.cv_rms_m
 
     @property
     def rms_before_m(self) -> float:
@@ -202,6 +261,20 @@ class Identification:
     def explained_fraction(self) -> float:
         """1 - |r_after|^2 / |d|^2 [1]."""
         return float(1 - np.sum(self.residual_after_m**2) / np.sum(self.measured_m**2))
+
+    @property
+    def removed_fraction(self) -> float:
+        """1 - |r_after|^2 / |r_before|^2 [1]: the share of the nominal model's misfit removed."""
+        before = float(np.sum(self.residual_before_m**2))
+        return float(1 - np.sum(self.residual_after_m**2) / before) if before > 0 else 0.0
+
+    @property
+    def chi2_per_dof(self) -> float | None:
+        """|W^(1/2) r|^2 / (3N - P) [1] with the given sigma_m (about 1 when the model and the
+        sigma hold; much larger: the intervals are too narrow), None without sigma_m."""
+        if not self.sigma_given:
+            return None
+        return self.fit.weighted_rss / self.dof if self.dof > 0 else None
 
     @property
     def unidentifiable(self) -> list[str]:
@@ -235,6 +308,7 @@ class Identification:
                 "ci95": _interval(p, self.ci_x[i]) if ok else None,
                 "unit": p.unit,
                 "identifiable": ok,
+                "at_bound": bool(ok and self.x[i] <= AT_BOUND_RTOL * p.nominal_x),
             }
             out.append(row)
         return out
@@ -248,12 +322,14 @@ class Identification:
             "cv_rms_m": _finite_or_none(self.cv_rms_m),
             "cv_folds": self.folds,
             "explained_fraction": self.explained_fraction,
+            "removed_fraction": self.removed_fraction,
+            "chi2_per_dof": self.chi2_per_dof,
             "condition_number": _finite_or_none(self.condition_number),
             "rank": self.rank,
             "unidentifiable": self.unidentifiable,
             "rows": int(self.measured_m.shape[0]),
             "largest_residuals": [{"row": r, "residual_m": v} for r, v in self.largest_residuals()],
-            "sigma_m": self.sigma_m,
+            "sigma_m": None if self.sigma_given else self.sigma_m,  # estimated only
             "sigma_source": "sigma_m column" if self.sigma_given else "residuals",
             "interval": self.interval,
             "dof": self.dof,
@@ -278,22 +354,6 @@ def _interval(p: Parameter, ci: np.ndarray) -> list[float | None]:
     return [_finite_or_none(low), _finite_or_none(high)]
 
 
-@dataclass(frozen=True)
-class Fit:
-    """One fit of :class:`LinearProblem` (fields as in :class:`Identification`; residual
-    (N, 3) [m])."""
-
-    x: np.ndarray
-    std_x: np.ndarray
-    ci_x: np.ndarray
-    identifiable: np.ndarray
-    rank: int
-    condition_number: float
-    sigma_m: float
-    residual_m: np.ndarray
-    cv_rms_m: float
-
-
 def fit(
     problem: LinearProblem,
     measured_m: np.ndarray,
@@ -316,10 +376,11 @@ def fit(
         x, residual, jac = _refine(exact, x, keep, w, measured_m)
     wj = jac * w[:, None]
     dof = a.shape[0] - int(keep.sum())
+    rss = float(np.sum((residual * w) ** 2))
     if problem.sigma_given:
         sigma2, quantile = 1.0, float(stats.norm.ppf(0.975))
     else:
-        sigma2 = float(np.sum((residual * w) ** 2) / dof)
+        sigma2 = rss / dof
         quantile = float(stats.t.ppf(0.975, dof))
     norms = np.linalg.norm(wj, axis=0)
     _, s, vt = np.linalg.svd(wj / norms, full_matrices=False)
@@ -332,7 +393,7 @@ def fit(
     condition = float(s[0] / s[-1]) if keep.any() else float(np.inf)
     cv = cross_validated_rms(problem, measured_m, keep, folds, seed, exact) if folds else np.nan
     return Fit(
-        x, std, ci, keep, rank, condition, float(np.sqrt(sigma2)), residual.reshape(-1, 3), cv
+        x, std, ci, keep, rank, condition, float(np.sqrt(sigma2)), residual.reshape(-1, 3), cv, rss
     )
 
 
@@ -432,19 +493,11 @@ def identify(
     return Identification(
         source=measurements.path,
         parameters=parameters,
-        x=result.x,
-        std_x=result.std_x,
-        ci_x=result.ci_x,
-        identifiable=result.identifiable,
-        rank=result.rank,
-        condition_number=result.condition_number,
-        sigma_m=result.sigma_m,
+        fit=result,
         sigma_given=problem.sigma_given,
         dof=int(3 * measurements.count - result.identifiable.sum()),
         residual_before_m=before,
-        residual_after_m=result.residual_m,
         measured_m=measured,
-        cv_rms_m=result.cv_rms_m,
         folds=min(folds, measurements.count),
         refined=refine,
         linearisation_gap_m=_rms(gap.reshape(-1, 3)),

@@ -7,6 +7,11 @@ exact model (``--refine``); see :mod:`railflex.calibration.identify`.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from railflex.calibration.calibrated import calibrated_spec, write_calibrated
 from railflex.calibration.identify import Identification, identify
@@ -24,6 +29,8 @@ from railflex.exceptions import ParameterError
 
 #: The linearisation gap above this fraction of the residual RMS prints a hint to --refine.
 REFINE_HINT_RATIO = 0.1
+#: A chi2 per degree of freedom above this (with sigma_m given) prints a note.
+CHI2_NOTE = 4.0
 
 
 def add_params_argument(parser: argparse.ArgumentParser) -> None:
@@ -87,14 +94,32 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         spec = calibrated_spec(elastic.spec, parameters, result.x, result.identifiable)
         written = write_calibrated(args.out, spec, result)
-    if args.json:
-        data = result.to_dict()
-        data["robot"] = robot.name
-        data["compliance"] = elastic.spec.name
-        data["out"] = None if written is None else str(written)
-        emit_json(data)
+    return report(
+        args.json,
+        result.to_dict(),
+        robot.name,
+        elastic.spec.name,
+        written,
+        lambda: print_identification(result, robot.name, elastic.spec.name),
+    )
+
+
+def report(
+    as_json: bool,
+    data: dict[str, Any],
+    robot: str,
+    compliance: str,
+    written: Path | None,
+    print_text: Callable[[], None],
+) -> int:
+    """Print ``data`` as JSON (with ``robot``, ``compliance`` and ``out``) or as text, then
+    the file written; exit code 0."""
+    if as_json:
+        emit_json(
+            {**data, "robot": robot, "compliance": compliance, "out": written and str(written)}
+        )
         return 0
-    print_identification(result, robot.name, elastic.spec.name)
+    print_text()
     if written is not None:
         print(f"wrote {written}")
     return 0
@@ -122,6 +147,8 @@ def print_identification(result: Identification, robot: str, compliance: str) ->
             ci = p["ci95"]
             band = f"[{_number(ci[0])}, {_number(ci[1]) if ci[1] is not None else 'inf'}]"
             value, std = _number(p["value"]), _number(p["std_error"])
+            if p["at_bound"]:
+                band = "at the bound 0 (rigid)"
         else:
             band, value, std = "not identifiable: kept nominal", _number(p["value"]), "-"
         unit = p["unit"] if p["unit"] != "1" else "1 (factor on the compliance)"
@@ -137,6 +164,14 @@ def print_identification(result: Identification, robot: str, compliance: str) ->
         f"{_number(data['condition_number'], '.4g')} (column-scaled)"
         + (f"; unidentifiable: {', '.join(result.unidentifiable)}" if result.unidentifiable else "")
     )
+    print(f"the fit removes {100 * result.removed_fraction:.4g} % of the nominal model's misfit")
+    chi2 = result.chi2_per_dof
+    if chi2 is not None and chi2 > CHI2_NOTE:
+        print(
+            f"note: the weighted residuals are {np.sqrt(chi2):.3g} times the given sigma_m "
+            f"(chi2 per dof {chi2:.3g}): the model misses something (other parameters, a "
+            "nonlinear effect) or sigma_m is too small, and the intervals are too narrow"
+        )
     rows = ", ".join(f"row {r}: {v * 1e6:.3g} um" for r, v in result.largest_residuals())
     print(f"largest residuals: {rows}")
     gap = result.linearisation_gap_m
