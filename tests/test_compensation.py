@@ -192,7 +192,9 @@ def test_a_wrong_model_leaves_the_first_order_residual_on_the_truth():
     assert_first_order_residual(model, ElasticModel(model.robot, truth_spec), targets(model, 5, 3))
 
 
-def identified_model(truth: ElasticModel, noise_m: float, seed: int = 0) -> ElasticModel:
+def identified_model(
+    truth: ElasticModel, noise_m: float, seed: int = 0, params: str = "all"
+) -> ElasticModel:
     """The model that calibration.identify (exact refinement) finds from 40 simulated
     measurements of ``truth`` (scripts/simulate_measurements.simulate) at random poses."""
     nominal = arm("physical")
@@ -204,7 +206,7 @@ def identified_model(truth: ElasticModel, noise_m: float, seed: int = 0) -> Elas
     data = Measurements(
         "<memory>", positions, np.c_[loads, np.zeros((40, 3))], shift, None, sigma, False
     )
-    parameters = select_parameters(nominal, "all")
+    parameters = select_parameters(nominal, params)
     found = identify(nominal, data, parameters, refine=True)
     assert found.identifiable.all()
     spec = calibrated_spec(nominal.spec, parameters, found.x, found.identifiable)
@@ -236,10 +238,11 @@ def test_a_noise_free_identified_model_removes_the_deflection():
 
 
 def test_a_noisy_identified_model_leaves_the_residual_its_error_predicts():
-    """From noisy measurements (sigma 5 um) the identified compliances miss the truth's; the
-    residual on the truth is the first-order prediction from that error."""
+    """From noisy measurements (sigma 5 um) of the bending elements only (the tensile ones are
+    too stiff for that noise: they would reach the bound 0) the identified compliances miss the
+    truth's; the residual on the truth is the first-order prediction from that error."""
     truth = physical_truth()
-    model = identified_model(truth, 5e-6, seed=2)
+    model = identified_model(truth, 5e-6, seed=2, params="e1,e3,e4,e6")
     error = np.abs(model.spec.torsional_stiffness / truth.spec.torsional_stiffness - 1)
     assert error.max() > 1e-4  # the identification's error is not zero
     assert_first_order_residual(model, truth, targets(truth, 4, seed=8))
