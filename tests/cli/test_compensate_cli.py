@@ -262,4 +262,4 @@ def test_map_compensate_counts_commands_outside_the_limits(tmp_path, capsys):
     outside = pacsv.read_csv(tmp_path / "m.csv").column("command_outside_limits").to_pylist()
     assert outside[0] == "pitch2" and not any(outside[1:])
     text = run_cli(capsys, *argv, "--out", str(tmp_path / "m.parquet"))
-    assert "compensation: 0 rows did not converge, 1 commands leave a joint limit" in text
+    assert "compensation: not converged 0, commands outside a joint limit 1 " in text

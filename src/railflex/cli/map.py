@@ -390,6 +390,6 @@ def _print_compensation(args: argparse.Namespace, space: JointSpace) -> None:
     )
     if failed or outside:
         print(
-            f"compensation: {failed} rows did not converge, {outside} commands leave a joint "
-            "limit (columns compensation_converged, command_outside_limits)"
+            f"compensation: not converged {failed}, commands outside a joint limit {outside} "
+            "(columns compensation_converged, command_outside_limits)"
         )
