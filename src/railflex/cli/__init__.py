@@ -16,10 +16,37 @@ from railflex.exceptions import RailflexError
 
 
 def _commands() -> list[ModuleType]:
-    from railflex.cli import analyze, fk, influence, info, move, optimize, report, sweep, view
+    from railflex.cli import (
+        analyze,
+        compensate,
+        fk,
+        identify,
+        influence,
+        info,
+        move,
+        optimize,
+        plan_experiment,
+        report,
+        sweep,
+        view,
+    )
     from railflex.cli import map as map_command
 
-    return [info, fk, analyze, move, sweep, influence, optimize, report, map_command, view]
+    return [
+        info,
+        fk,
+        analyze,
+        move,
+        sweep,
+        influence,
+        optimize,
+        report,
+        map_command,
+        view,
+        identify,
+        plan_experiment,
+        compensate,
+    ]
 
 
 def one_line(message: str) -> str:
