@@ -37,6 +37,11 @@ KEYS = {
 PARAMETER_KEYS = {"name", "element", "nominal", "value", "std_error", "ci95", "unit"}
 
 
+def sample(params: str, *extra: str) -> list[str]:
+    """``identify`` on the sample file with the vjm nominal model and ``--params params``."""
+    return ["identify", str(SAMPLE), "--compliance", "vjm", "--params", params, *extra]
+
+
 def rows_of(path: Path) -> list[dict[str, str]]:
     with path.open(newline="") as stream:
         return list(csv.DictReader(stream))
@@ -51,10 +56,7 @@ def write_rows(path: Path, rows: list[dict[str, str]]) -> Path:
 
 
 def test_json_on_the_sample_recovers_the_truth_within_its_intervals(capsys):
-    data = run_json(
-        capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "joints,mount",
-        "--refine",
-    )  # fmt: skip
+    data = run_json(capsys, *sample("joints,mount", "--refine"))
     assert KEYS <= set(data)
     assert data["rows"] == 16 and data["unidentifiable"] == []
     assert data["interval"] == "normal" and data["sigma_m"] is None  # the sample gives sigma_m
@@ -72,15 +74,10 @@ def test_json_on_the_sample_recovers_the_truth_within_its_intervals(capsys):
 
 def test_text_table_and_round_trip_through_analyze(capsys, tmp_path):
     out = tmp_path / "calibrated.toml"
-    text = run_cli(
-        capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "joints",
-        "--out", str(out),
-    )  # fmt: skip
+    text = run_cli(capsys, *sample("joints", "--out", str(out)))
     assert "parameter" in text and "95 % interval (normal)" in text
     assert "g_pitch3" in text and "N m/rad" in text and f"wrote {out}" in text
-    identified = run_json(
-        capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "joints"
-    )  # fmt: skip
+    identified = run_json(capsys, *sample("joints"))
     header = out.read_text().splitlines()[:6]
     assert header[1] == f"# measurements: {SAMPLE}"
     assert any("condition number" in line for line in header)
@@ -98,7 +95,7 @@ def test_parquet_reads_the_same(capsys, tmp_path):
     table = pa.table({k: [float(r[k]) for r in rows] for k in rows[0]})
     path = tmp_path / "m.parquet"
     pq.write_table(table, path)
-    a = run_json(capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "joints")
+    a = run_json(capsys, *sample("joints"))
     b = run_json(capsys, "identify", str(path), "--compliance", "vjm", "--params", "joints")
     assert [p["value"] for p in a["parameters"]] == [p["value"] for p in b["parameters"]]
 
@@ -199,16 +196,13 @@ def test_missing_file(capsys, tmp_path):
 def test_a_misfit_model_says_its_intervals_are_too_narrow(capsys):
     """The sample's gearboxes are off, the links are not: fitting the links alone leaves
     residuals far above sigma_m, and a beam the data pushes to zero compliance is at the bound."""
-    text = run_cli(capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "links")
+    text = run_cli(capsys, *sample("links"))
     assert "times the given sigma_m" in text and "the intervals are too narrow" in text
-    data = run_json(capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "links")
+    data = run_json(capsys, *sample("links"))
     assert data["chi2_per_dof"] > 100
     assert any(p["at_bound"] for p in data["parameters"])
     assert "at the bound 0 (rigid)" in text
-    good = run_json(
-        capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "joints,mount",
-        "--refine",
-    )  # fmt: skip
+    good = run_json(capsys, *sample("joints,mount", "--refine"))
     assert 0.5 < good["chi2_per_dof"] < 2  # the sample's noise is its sigma_m
     assert not any(p["at_bound"] for p in good["parameters"])
     removed = 1 - good["rms_after_m"] ** 2 / good["rms_before_m"] ** 2
@@ -217,9 +211,6 @@ def test_a_misfit_model_says_its_intervals_are_too_narrow(capsys):
 
 def test_a_parameter_at_the_bound_is_not_written(capsys, tmp_path):
     out = tmp_path / "c.toml"
-    line = run_error(
-        capsys, "identify", str(SAMPLE), "--compliance", "vjm", "--params", "links",
-        "--out", str(out),
-    )  # fmt: skip
+    line = run_error(capsys, *sample("links", "--out", str(out)))
     assert "parameter 'l3' was identified at the bound 0" in line
     assert not out.exists()
