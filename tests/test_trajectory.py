@@ -1,0 +1,368 @@
+"""General joint trajectories (railflex.error.trajectory) held to independent references.
+
+- One link on a rail (a point mass m on a massless link of length L perpendicular to the rail,
+  one rotational spring kappa at its joint): theta'' + 2 zeta omega theta' + omega^2 theta =
+  s''(t) / L with omega^2 = kappa / (m L^2) (Lagrange, linearised), tool error -L theta along
+  the rail. Undamped trapezoid: the residual tool amplitude 4 a / omega^2
+  |sin(omega T_a / 2) sin(omega (T_a + T_c) / 2)| (model.md section 6); damped and along a
+  sampled trajectory: against this ODE integrated by solve_ivp (DOP853).
+- The bundled arm, rail only: against the modal superposition of damped step responses,
+  written here from Pinocchio's CRBA and scipy's eigh.
+- A trajectory held still: no dynamic error, the static part is K^-1 g.
+- Bad trajectory files: one error each, naming the row or column.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+import scipy.linalg
+from augmented_dynamics import RailTrapezoid
+from scipy.integrate import solve_ivp
+
+from railflex.compliance import ElasticModel, spec_from_dict
+from railflex.error.analysis import static_deflection
+from railflex.error.trajectory import (
+    SAMPLES_PER_PERIOD,
+    Trajectory,
+    TrajectoryError,
+    read_trajectory,
+    series_figures,
+    trajectory_response,
+)
+from railflex.methods.damping import Damping
+from railflex.methods.modal import solve_modes
+from railflex.robot import load_robot
+
+MASS, LENGTH = 2.0, 0.3  # [kg], [m]
+OMEGA = 2 * math.pi * 20.0  # [rad/s]
+KAPPA = OMEGA**2 * MASS * LENGTH**2  # [N m/rad]
+TINY = 1e-12  # the tip body's own inertia [kg m^2]: omega moves by TINY / (m L^2) ~ 1e-11
+
+ARM_POSITIONS = np.array([0.3, 0.0, 0.3, 0.4, 0.8, 0.0, 0.3])
+
+
+@pytest.fixture(scope="module")
+def one_link(tmp_path_factory) -> ElasticModel:
+    """A prismatic rail along x, one revolute joint about z, a link along y with its mass at
+    the tip (the tool), one joint spring kappa."""
+    path = tmp_path_factory.mktemp("one_link") / "one_link.urdf"
+    path.write_text(
+        f"""<robot name="rail_link">
+  <link name="base"/>
+  <link name="carriage"><inertial><mass value="1"/>
+    <inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="arm"><inertial><origin xyz="0 {LENGTH} 0"/><mass value="{MASS}"/>
+    <inertia ixx="{TINY}" iyy="{TINY}" izz="{TINY}" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="tool"/>
+  <joint name="rail" type="prismatic"><parent link="base"/><child link="carriage"/>
+    <axis xyz="1 0 0"/><limit lower="0" upper="2" effort="1" velocity="1"/></joint>
+  <joint name="j1" type="revolute"><parent link="carriage"/><child link="arm"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="tool_joint" type="fixed"><parent link="arm"/><child link="tool"/>
+    <origin xyz="0 {LENGTH} 0"/></joint>
+</robot>"""
+    )
+    robot = load_robot(path, tool="tool")
+    spec = spec_from_dict(
+        {
+            "name": "one spring",
+            "element": [
+                {
+                    "name": "s1",
+                    "kind": "joint",
+                    "joint": "j1",
+                    "torsional_stiffness_n_m_per_rad": KAPPA,
+                }
+            ],
+        }
+    )
+    return ElasticModel(robot, spec)
+
+
+def one_link_reference(acceleration, t_end, zeta, times):
+    """The one-link ODE theta'' + 2 zeta omega theta' + omega^2 theta = s''(t) / L from rest,
+    integrated by DOP853 (rtol 1e-11), the rail held after t_end; tool error -L theta [m]."""
+
+    def rhs(t, y):
+        s_dd = acceleration(t) if t < t_end else 0.0
+        return [y[1], s_dd / LENGTH - 2 * zeta * OMEGA * y[1] - OMEGA**2 * y[0]]
+
+    sol = solve_ivp(
+        rhs,
+        (0.0, times[-1]),
+        [0.0, 0.0],
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-16,
+        dense_output=True,
+        max_step=2 * math.pi / OMEGA / 20,
+    )
+    return -LENGTH * sol.sol(times)[0]
+
+
+def test_one_link_frequency_is_the_closed_form(one_link):
+    move = RailTrapezoid([0.0, 0.0], 0, 0.2, 0.5, 5.0)
+    result = trajectory_response(one_link, move, Damping.modal(0.0), after_s=0.05)
+    expected = math.sqrt(KAPPA / (MASS * LENGTH**2 + TINY))
+    assert result.omega_rad_s[0] == pytest.approx(expected, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "distance, vmax, amax",
+    [(0.2, 0.5, 5.0), (0.05, 1.0, 3.0), (0.3, 0.8, 7.0)],  # cruise, triangular, cruise
+)
+def test_one_link_undamped_residual_is_the_closed_form(one_link, distance, vmax, amax):
+    move = RailTrapezoid([0.1, 0.0], 0, distance, vmax, amax)
+    result = trajectory_response(one_link, move, Damping.modal(0.0), after_s=0.1)
+    end = np.flatnonzero(result.times_s == result.end_s)[0]
+    theta, rate = result.theta[end, 0], result.theta_rate[end, 0]
+    omega = result.omega_rad_s[0]
+    amplitude = LENGTH * math.hypot(theta, rate / omega)
+    t_a, t_c = move.t_a, move.t_c
+    expected = (
+        4 * amax / omega**2 * abs(math.sin(omega * t_a / 2) * math.sin(omega * (t_a + t_c) / 2))
+    )
+    scale = 4 * amax / omega**2
+    assert amplitude == pytest.approx(expected, abs=1e-6 * scale)
+    # the figure, the largest sample of |e| after the end: 20 points per period miss the
+    # crest by at most 1 - cos(pi / 20)
+    assert expected * math.cos(math.pi / 20) - 1e-6 * scale <= result.residual_error_m
+    assert result.residual_error_m <= expected + 1e-6 * scale
+
+
+def test_one_link_residual_vanishes_when_the_ramp_lasts_a_period(one_link):
+    period = 2 * math.pi / math.sqrt(KAPPA / (MASS * LENGTH**2 + TINY))
+    amax = 2.0
+    vmax = amax * period  # T_a = one period, then a cruise
+    move = RailTrapezoid([0.0, 0.0], 0, vmax * 3 * period, vmax, amax)
+    assert move.t_a == pytest.approx(period)
+    result = trajectory_response(one_link, move, Damping.modal(0.0), after_s=0.1)
+    assert result.residual_error_m <= 1e-6 * 4 * amax / (2 * math.pi / period) ** 2
+
+
+def test_one_link_damped_history_matches_solve_ivp(one_link):
+    zeta = 0.05
+    move = RailTrapezoid([0.0, 0.0], 0, 0.2, 0.5, 5.0)
+    result = trajectory_response(one_link, move, Damping.modal(zeta), after_s=0.2, tolerance_m=1e-4)
+    reference = one_link_reference(
+        lambda t: move.rail_state(t)[2], move.end_s, zeta, result.times_s
+    )
+    peak = np.max(np.abs(reference))
+    assert np.max(np.abs(result.dynamic_error_m[:, 0] - reference)) <= 1e-5 * peak
+    assert np.max(np.abs(result.dynamic_error_m[:, 1:])) <= 1e-12  # along the rail only
+    # the figures are those of that history
+    peak_ref, residual_ref, settling_ref = series_figures(
+        result.times_s, np.abs(reference), result.end_s, 1e-4
+    )
+    assert result.peak_error_m == pytest.approx(peak_ref, rel=1e-4)
+    assert result.residual_error_m == pytest.approx(residual_ref, rel=1e-4)
+    assert result.settling_time_s == pytest.approx(settling_ref, abs=1e-12)
+    assert 0 < result.settling_time_s < 0.2
+
+
+def cycloid(distance, duration):
+    """s(t) = D (t/T - sin(2 pi t/T) / (2 pi)): at rest at both ends, smooth."""
+    w = 2 * math.pi / duration
+    return (
+        lambda t: distance * (t / duration - np.sin(w * t) / (2 * math.pi)),
+        lambda t: distance * w**2 * np.sin(w * t) / (2 * math.pi),
+        distance * w**4 / (2 * math.pi),  # max |s''''|
+    )
+
+
+def test_sampled_rail_trajectory_matches_solve_ivp(one_link, tmp_path):
+    """Through a CSV file and the clamped spline. The spline's acceleration error is at most
+    3/8 h^2 max|s''''| (Hall & Meyer, clamped cubic spline), and a unit-impulse response of
+    the mode is at most 1/omega in theta, so the tool error differs by at most
+    T (3/8) h^2 max|s''''| / omega."""
+    distance, duration, h = 0.2, 0.25, 1e-3
+    position, acceleration, fourth = cycloid(distance, duration)
+    times = np.arange(0, round(duration / h) + 1) * h
+    path = tmp_path / "rail.csv"
+    rows = "\n".join(f"{float(t)!r},{float(position(t))!r},0.0" for t in times)
+    path.write_text("t,rail,j1\n" + rows + "\n")
+    trajectory = read_trajectory(path, one_link.robot)
+    result = trajectory_response(one_link, trajectory, Damping.modal(0.02), after_s=0.1)
+    reference = one_link_reference(acceleration, duration, 0.02, result.times_s)
+    bound = duration * 3 / 8 * h**2 * fourth / OMEGA
+    assert np.max(np.abs(result.dynamic_error_m[:, 0] - reference)) <= bound
+    assert bound <= 0.01 * np.max(np.abs(reference))  # the comparison says something
+
+
+# -- the bundled arm ---------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def arm(elastic_models) -> ElasticModel:
+    return elastic_models["physical"]
+
+
+def test_held_still_has_no_dynamic_error(arm):
+    times = np.linspace(0.0, 0.05, 101)
+    held = Trajectory(times, np.tile(ARM_POSITIONS, (times.size, 1)), tuple(arm.robot.joint_names))
+    result = trajectory_response(arm, held, after_s=0.02)
+    assert np.max(np.abs(result.dynamic_error_m)) <= 1e-15
+    assert result.peak_error_m <= 1e-15 and result.residual_error_m <= 1e-15
+    assert result.settling_time_s == 0.0
+    # the static part is the gravity sag of the static method, J K^-1 g
+    q = arm.robot.q_from_positions(ARM_POSITIONS)
+    dtheta, _ = static_deflection(arm, q, np.zeros(3))
+    sag = arm.elastic_jacobian(q)[:3] @ dtheta
+    assert np.abs(result.static_error_m - sag).max() <= 1e-12 * np.linalg.norm(sag)
+    assert np.linalg.norm(sag) > 1e-6  # gravity does sag the arm
+
+
+def modal_rail_reference(elastic, positions, move, zeta, times):
+    """The rail move by modal superposition: eta_n'' + 2 zeta w eta_n' + w^2 eta_n = -f_n s'',
+    f_n = phi_n^T M_ts, the acceleration's jumps Delta a_k at t_k each adding a damped step
+    response -f_n Delta a_k / w^2 (1 - exp(-zeta w tau) (cos w_d tau + zeta / sqrt(1 - zeta^2)
+    sin w_d tau)); M from pin.crba, modes from scipy.linalg.eigh. Returns J_pos Phi eta (T, 3)."""
+    model, data = elastic.model, elastic.model.createData()
+    q = elastic.robot.q_from_positions(positions)
+    x = pin.neutral(model)
+    x[elastic.q_index] = q
+    crba = pin.crba(model, data, x)
+    s = elastic.coordinate_scale
+    e = elastic.elastic_index
+    m_tt = crba[np.ix_(e, e)] * np.outer(s, s)
+    m_ts = crba[e, elastic.v_index[0]] * s
+    omega2, phi = scipy.linalg.eigh(np.diag(elastic.spec.torsional_stiffness), m_tt)
+    w = np.sqrt(omega2)
+    f = phi.T @ m_ts
+    wd = w * math.sqrt(1 - zeta**2)
+    jumps = [
+        (0.0, move.a),
+        (move.t_a, -move.a),
+        (move.t_a + move.t_c, -move.a),
+        (move.end_s, move.a),
+    ]
+    eta = np.zeros((times.size, w.size))
+    for t_k, da in jumps:
+        tau = np.clip(times - t_k, 0.0, None)[:, None]
+        step = 1 - np.exp(-zeta * w * tau) * (
+            np.cos(wd * tau) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * tau)
+        )
+        eta += -f * da / omega2 * step * (times[:, None] >= t_k)
+    jac = pin.computeFrameJacobian(model, data, x, elastic.tool_frame_id, pin.LOCAL_WORLD_ALIGNED)
+    return eta @ (jac[:3, e] * s @ phi).T
+
+
+def test_bundled_arm_rail_move_matches_modal_superposition(arm):
+    zeta = 0.02
+    move = RailTrapezoid(ARM_POSITIONS, 0, 0.05, 1.0, 20.0)
+    result = trajectory_response(arm, move, Damping.modal(zeta), after_s=0.03)
+    reference = modal_rail_reference(arm, ARM_POSITIONS, move, zeta, result.times_s)
+    peak = np.max(np.linalg.norm(reference, axis=1))
+    # solve_ivp's tolerances (rtol 1e-6, atol 1e-10 rad, |J| < 1 m) keep the gap near 1e-10 m
+    assert np.max(np.abs(result.dynamic_error_m - reference)) <= 1e-4 * peak
+    assert peak > 1e-6
+
+
+# -- bad input ---------------------------------------------------------------------------------
+def write(tmp_path, text, name="traj.csv"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def rows(n=5, dt=0.001, rail=0.1):
+    return "\n".join(f"{i * dt},{rail}" + ",0" * 6 for i in range(n))
+
+
+HEADER = "t,rail,yaw1,yaw2,pitch1,pitch2,roll,pitch3\n"
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        (
+            HEADER + "".join(f"{t},0.1,0,0,0,0,0,0\n" for t in (0, 0.001, 0.001, 0.003)),
+            ["time does not increase at row 3", "strictly increasing"],
+        ),
+        (
+            "t,rail,yaw1,pitch1,pitch2,roll,pitch3\n"
+            + "\n".join(f"{i},0,0,0,0,0,0" for i in range(5)),
+            ["missing joint column(s) yaw2"],
+        ),
+        (
+            "t,rail,yaw1,pitch2,roll,pitch3\n" + "\n".join(f"{i},0,0,0,0,0" for i in range(5)),
+            ["missing joint column(s) yaw2, pitch1"],
+        ),
+        (
+            HEADER.strip() + ",gripper\n" + "\n".join(f"{i},0,0,0,0,0,0,0,0" for i in range(5)),
+            ["unknown column(s) gripper"],
+        ),
+        (
+            HEADER + rows(2) + "\n0.002,nan,0,0,0,0,0,0\n" + "0.003,0.1,0,0,0,0,0,0\n",
+            ["row 3, column 'rail'", "NaN"],
+        ),
+        (HEADER + rows(3) + "\n0.003,0.1,0,inf,0,0,0,0\n", ["row 4, column 'yaw2'", "finite"]),
+        (HEADER + rows(3), ["3 row(s)", "at least 4"]),
+        (
+            HEADER + rows(3) + "\n0.003,1.5,0,0,0,0,0,0\n",
+            ["row 4, joint 'rail' = 1.5", "limits [0, 1]"],
+        ),
+        (
+            "rail,yaw1,yaw2,pitch1,pitch2,roll,pitch3\n"
+            + "\n".join("0,0,0,0,0,0,0" for _ in range(5)),
+            ["no time column 't'"],
+        ),
+        (HEADER + rows(3) + "\n0.003,abc,0,0,0,0,0,0\n", ["column 'rail' is not numeric"]),
+    ],
+    ids=[
+        "time",
+        "missing",
+        "missing_two",
+        "unknown",
+        "nan",
+        "inf",
+        "rows",
+        "limit",
+        "no_t",
+        "text",
+    ],
+)
+def test_bad_trajectory_files(rail_arm, tmp_path, text, words):
+    with pytest.raises(TrajectoryError) as info:
+        read_trajectory(write(tmp_path, text), rail_arm)
+    message = str(info.value)
+    assert "\n" not in message
+    for word in words:
+        assert word in message
+
+
+def test_missing_file_and_garbage(rail_arm, tmp_path):
+    with pytest.raises(TrajectoryError, match="does not exist"):
+        read_trajectory(tmp_path / "none.csv", rail_arm)
+    with pytest.raises(TrajectoryError, match="cannot read trajectory file"):
+        read_trajectory(write(tmp_path, "PAR1garbage", "bad.parquet"), rail_arm)
+
+
+def test_parquet_reads_as_the_csv(rail_arm, tmp_path):
+    csv = read_trajectory(write(tmp_path, HEADER + rows(6)), rail_arm)
+    columns = {"t": csv.times_s, **{j: csv.positions[:, i] for i, j in enumerate(csv.joint_names)}}
+    path = tmp_path / "traj.parquet"
+    pq.write_table(pa.table(columns), path)
+    parquet = read_trajectory(path, rail_arm)
+    assert np.array_equal(parquet.times_s, csv.times_s)
+    assert np.array_equal(parquet.positions, csv.positions)
+
+
+def test_coarse_sampling_is_refused(arm, tmp_path):
+    omega1 = solve_modes(  # the first mode, as analyze has it
+        arm.spec.torsional_stiffness, arm.mass_matrix(arm.robot.q_from_positions(ARM_POSITIONS))
+    ).omega_rad_s[0]
+    limit = 2 * math.pi / omega1 / SAMPLES_PER_PERIOD
+    times = np.arange(6) * limit * 1.01
+    held = Trajectory(times, np.tile(ARM_POSITIONS, (6, 1)), tuple(arm.robot.joint_names), "x.csv")
+    with pytest.raises(TrajectoryError) as info:
+        trajectory_response(arm, held)
+    message = str(info.value)
+    assert "sampling too coarse" in message and "mode 1" in message and "resample" in message
+    assert f"{limit:.6g} s" in message
+    fine = Trajectory(times / 1.02, held.positions, held.joint_names)
+    trajectory_response(arm, fine, after_s=0.001)  # at the limit: accepted
