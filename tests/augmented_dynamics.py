@@ -44,6 +44,7 @@ class AugmentedDynamics:
     def __init__(self, elastic: ElasticModel, zeta: float, q0: np.ndarray):
         self.model = elastic.model
         self.data = self.model.createData()
+        self.neutral = pin.neutral(self.model)
         self.e = elastic.elastic_index
         self.ez = elastic.elastic_q_index
         self.qi = elastic.q_index
@@ -58,7 +59,7 @@ class AugmentedDynamics:
         self.d = (m_phi * (2 * zeta * np.sqrt(omega2))) @ m_phi.T
 
     def augmented(self, q: np.ndarray, z: np.ndarray) -> np.ndarray:
-        x = pin.neutral(self.model)
+        x = self.neutral.copy()
         x[self.qi] = q
         x[self.ez] = z
         return x
@@ -89,8 +90,8 @@ class AugmentedDynamics:
         motion: Motion,
         breakpoints: Sequence[float],
         times_s: np.ndarray,
-        rtol: float = 1e-10,
-        atol: float = 1e-15,
+        rtol: float = 1e-8,
+        atol: float = 1e-13,
     ) -> Simulation:
         """From the static equilibrium at q(breakpoints[0]), at rest, to breakpoints[-1]."""
         n = len(self.e)
