@@ -28,7 +28,7 @@ from scipy.integrate import solve_ivp
 from railflex.compliance import ElasticModel, spec_from_dict
 from railflex.error.analysis import static_deflection
 from railflex.error.trajectory import (
-    SAMPLES_PER_PERIOD,
+    MIN_SAMPLES_PER_PERIOD,
     Trajectory,
     TrajectoryError,
     read_trajectory,
@@ -130,9 +130,9 @@ def test_one_link_undamped_residual_is_the_closed_form(one_link, distance, vmax,
     )
     scale = 4 * amax / omega**2
     assert amplitude == pytest.approx(expected, abs=1e-6 * scale)
-    # the figure, the largest sample of |e| after the end: 20 points per period miss the
-    # crest by at most 1 - cos(pi / 20)
-    assert expected * math.cos(math.pi / 20) - 1e-6 * scale <= result.residual_error_m
+    # the figure, the largest sample of |e| after the end: 32 points per period miss the
+    # crest by at most 1 - cos(pi / 32)
+    assert expected * math.cos(math.pi / 32) - 1e-6 * scale <= result.residual_error_m
     assert result.residual_error_m <= expected + 1e-6 * scale
 
 
@@ -162,7 +162,8 @@ def test_one_link_damped_history_matches_solve_ivp(one_link):
     )
     assert result.peak_error_m == pytest.approx(peak_ref, rel=1e-4)
     assert result.residual_error_m == pytest.approx(residual_ref, rel=1e-4)
-    assert result.settling_time_s == pytest.approx(settling_ref, abs=1e-12)
+    # the crossing moves by the gap over |e|'s slope there (~ omega tolerance): far below 1 us
+    assert result.settling_time_s == pytest.approx(settling_ref, abs=1e-6)
     assert 0 < result.settling_time_s < 0.2
 
 
@@ -356,7 +357,7 @@ def test_coarse_sampling_is_refused(arm, tmp_path):
     omega1 = solve_modes(  # the first mode, as analyze has it
         arm.spec.torsional_stiffness, arm.mass_matrix(arm.robot.q_from_positions(ARM_POSITIONS))
     ).omega_rad_s[0]
-    limit = 2 * math.pi / omega1 / SAMPLES_PER_PERIOD
+    limit = 2 * math.pi / omega1 / MIN_SAMPLES_PER_PERIOD
     times = np.arange(6) * limit * 1.01
     held = Trajectory(times, np.tile(ARM_POSITIONS, (6, 1)), tuple(arm.robot.joint_names), "x.csv")
     with pytest.raises(TrajectoryError) as info:

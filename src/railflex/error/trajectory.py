@@ -46,21 +46,32 @@ from scipy.interpolate import CubicSpline
 from railflex.compliance.elastic_model import ElasticModel
 from railflex.error.analysis import inertia_and_mass
 from railflex.exceptions import ConfigurationError, ParameterError
-from railflex.methods.damping import Damping, damped_free_response, damping_ratios
-from railflex.methods.modal import ModalSolution, scaled_eigenproblem, solve_modes
+from railflex.methods.damping import (
+    Damping,
+    damped_free_response,
+    damping_ratios,
+    sine_coefficients,
+)
+from railflex.methods.modal import (
+    ModalSolution,
+    modal_coordinates,
+    scaled_eigenproblem,
+    solve_modes,
+)
 from railflex.robot import Robot
 
 #: The sampling rule: at least this many samples per period of each mode that must be resolved
 #: (twice the Nyquist rate: omega dt <= pi / 2).
-SAMPLES_PER_PERIOD = 4
-#: Output time step: this many points per period of the highest mode that must be resolved.
-POINTS_PER_PERIOD = 20
+MIN_SAMPLES_PER_PERIOD = 4
+#: Output time step: this many points per period of the highest mode that must be resolved
+#: (as the rail move's time series, railflex.error.move).
+POINTS_PER_PERIOD = 32
 #: Fewest samples a trajectory file must have.
 MIN_ROWS = 4
 #: Default modal damping ratio of the moves.
 DEFAULT_ZETA = 0.02
 #: Default time the joints hold still after the last sample [s].
-DEFAULT_AFTER_S = 0.2
+DEFAULT_AFTER_S = 1.0
 #: Default tool tolerance of the settling time [m].
 DEFAULT_TOLERANCE_M = 10e-6
 #: solve_ivp's default relative tolerance and absolute tolerance on theta [rad] (that on the
@@ -258,7 +269,7 @@ def read_trajectory(path: str | Path, robot: Robot) -> Trajectory:
 
 def check_sampling(trajectory: Trajectory, omega_rad_s: np.ndarray, resolve_modes: int) -> None:
     """The sampling rule: the samples must resolve the lowest ``resolve_modes`` modes, i.e. the
-    largest sample spacing is at most T_k / :data:`SAMPLES_PER_PERIOD` (omega_k dt <= pi / 2,
+    largest sample spacing is at most T_k / :data:`MIN_SAMPLES_PER_PERIOD` (omega_k dt <= pi / 2,
     twice the Nyquist rate) with T_k = 2 pi / omega_k the period of the highest of them.
 
     The higher modes are integrated too, but the samples carry only their quasi-static part:
@@ -272,7 +283,7 @@ def check_sampling(trajectory: Trajectory, omega_rad_s: np.ndarray, resolve_mode
         TrajectoryError: A spacing too coarse (rows and the limit named).
     """
     omega = float(omega_rad_s[resolve_modes - 1])
-    limit = 2 * math.pi / omega / SAMPLES_PER_PERIOD
+    limit = 2 * math.pi / omega / MIN_SAMPLES_PER_PERIOD
     step = np.diff(trajectory.times_s)
     worst = int(np.argmax(step))
     if step[worst] > limit * (1 + 1e-12):
@@ -280,7 +291,7 @@ def check_sampling(trajectory: Trajectory, omega_rad_s: np.ndarray, resolve_mode
         raise TrajectoryError(
             f"{where}sampling too coarse: {step[worst]:.6g} s between rows {worst + 1} and "
             f"{worst + 2}; the trajectory must resolve mode {resolve_modes} "
-            f"({omega / (2 * math.pi):.6g} Hz) with at least {SAMPLES_PER_PERIOD} samples per "
+            f"({omega / (2 * math.pi):.6g} Hz) with at least {MIN_SAMPLES_PER_PERIOD} samples per "
             f"period, a spacing of at most {limit:.6g} s: resample it finer"
         )
 
@@ -396,11 +407,15 @@ class TrajectoryResult:
         move_time_s: Last sample time minus first [s].
         peak_error_m: Largest |dynamic error| up to the move's end [m].
         residual_error_m: Largest |dynamic error| from the move's end on [m].
-        settling_time_s: Time after the end until |dynamic error| stays below the tolerance
-            [s], 0 when it never exceeds it after the end, NaN when it does not settle within
-            ``after_s`` (on the output grid).
-        mode_residual_m: Per mode (ascending at the end configuration) the largest |J_pos
-            phi_n eta_n(t)| after the end [m], (n_e,).
+        settling_time_s: Time after the end from which |dynamic error| stays below the
+            tolerance [s] (:func:`series_figures` on the output grid), 0 when it never exceeds
+            it after the end, NaN when the decaying bound sum_n |v_n| R_n exp(-zeta_n omega_n
+            after_s) is still at or above the tolerance (it may not settle within ``after_s``),
+            as the rail move's.
+        mode_residual_m: Per mode (ascending, at the end configuration) its free-vibration
+            amplitude at the tool after the end, |v_n| R_n [m], (n_e,): v_n = J_pos phi_n and
+            eta_n(tau) = exp(-zeta_n omega_n tau) (a_n cos + c_n sin)(omega_dn tau),
+            R_n = hypot(a_n, c_n) (:mod:`railflex.methods.damping`), as the rail move's.
         omega_rad_s: Natural frequencies at the first sample, (n_e,) [rad/s].
         end_omega_rad_s: At the last sample, (n_e,) [rad/s].
         damping_ratio: zeta_n at the first sample, (n_e,).
@@ -469,8 +484,9 @@ def series_figures(
 ) -> tuple[float, float, float]:
     """(peak during, residual after, settling time) of |e(t)| sampled at ``times_s`` [s]:
     the largest |e| for t <= end_s, the largest for t >= end_s, and the time after end_s from
-    which |e| stays at or below ``tolerance_m`` (the first sample after the last one above it;
-    0 if none after end_s is above; NaN when the last sample is above: it does not settle)."""
+    which |e| stays at or below ``tolerance_m`` (the crossing after the last sample above it,
+    interpolated linearly; 0 if none after end_s is above; NaN when the last sample is above:
+    it does not settle)."""
     during = times_s <= end_s
     after = times_s >= end_s
     peak = float(np.max(error_norm_m[during]))
@@ -482,7 +498,9 @@ def series_figures(
     elif above[-1] == e_after.size - 1:
         settling = math.nan
     else:
-        settling = float(t_after[above[-1] + 1] - end_s)
+        i = int(above[-1])
+        fraction = (e_after[i] - tolerance_m) / (e_after[i] - e_after[i + 1])
+        settling = float(t_after[i] + fraction * (t_after[i + 1] - t_after[i]) - end_s)
     return peak, residual, settling
 
 
@@ -590,29 +608,37 @@ def trajectory_response(
     times = np.concatenate([move_times, end + hold])
     theta = np.vstack([theta_move, theta_hold])
     rate = np.vstack([rate_move, rate_hold])
-    positions, velocities, accelerations = (np.empty((times.size, elastic.robot.nv)) for _ in "pva")
+    nv, count, moving = elastic.robot.nv, times.size, move_times.size
+    positions, velocities, accelerations = (np.zeros((count, nv)) for _ in range(3))
     static = np.empty_like(theta)
-    jac = np.empty((times.size, 6, n))
-    for i, t in enumerate(times):
-        if t < end:
-            positions[i], velocities[i], accelerations[i] = motion.state(float(t))
-        else:
-            positions[i] = motion.state(end)[0]
-            velocities[i] = accelerations[i] = 0.0
+    jac = np.empty((count, 6, n))
+    for i, t in enumerate(move_times):
+        positions[i], velocities[i], accelerations[i] = motion.state(float(t))
         q = elastic.robot.q_from_positions(positions[i])
         jac[i] = elastic.elastic_jacobian(q)
         static[i] = elastic.gravity_force(q) / kappa
+    velocities[moving - 1] = accelerations[moving - 1] = 0.0  # at rest from the end on
+    jac_end = elastic.elastic_jacobian(q_end)
+    positions[moving:], jac[moving:], static[moving:] = (
+        positions[moving - 1],
+        jac_end,
+        static[moving - 1],
+    )
     error = np.einsum("tij,tj->ti", jac[:, :3], theta)
     static_error = np.einsum("tij,tj->ti", jac[:, :3], static)
     rotation = np.einsum("tij,tj->ti", jac[:, 3:], theta)
     static_rotation = np.einsum("tij,tj->ti", jac[:, 3:], static)
+    # after the end each mode rings down as exp(-sigma tau) (a cos + c sin): its amplitude
+    # |v_n| hypot(a_n, c_n) at the tool (v_n = J_pos phi_n) and the decaying bound of |e|
+    a_end, b_end = modal_coordinates(modes_end, mass_end, offset, rate_move[-1])
+    envelope = np.hypot(a_end, sine_coefficients(a_end, b_end, zeta_end))
+    mode_residual = np.linalg.norm(jac_end[:3] @ modes_end.modes, axis=0) * envelope
+    bound_after = float(np.sum(mode_residual * np.exp(-zeta_end * modes_end.omega_rad_s * after_s)))
     peak, residual, settling = series_figures(
         times, np.linalg.norm(error - static_error, axis=1), end, tolerance_m
     )
-    # each mode's share of the residual: J_pos phi_n eta_n(t) over the hold
-    eta = (theta_hold - theta_end_static) @ (mass_end @ modes_end.modes)
-    images = np.linalg.norm(jac[-1, :3] @ modes_end.modes, axis=0)
-    mode_residual = images * np.max(np.abs(eta), axis=0)
+    if bound_after >= tolerance_m:
+        settling = math.nan
     return TrajectoryResult(
         times_s=times,
         end_s=end,
