@@ -367,3 +367,24 @@ def test_coarse_sampling_is_refused(arm, tmp_path):
     assert f"{limit:.6g} s" in message
     fine = Trajectory(times / 1.02, held.positions, held.joint_names)
     trajectory_response(arm, fine, after_s=0.001)  # at the limit: accepted
+
+
+def test_clamped_spline_reproduces_a_cubic_rail_move(one_link):
+    """s(t) = D (3 u^2 - 2 u^3), u = t / T, starts and ends at rest with s'' = +-6 D / T^2 at the
+    ends: a clamped cubic spline through its samples is s itself, so the sampled trajectory gives
+    the exact move's response (a natural spline, s'' = 0 at the ends, would not)."""
+    distance, duration = 0.1, 0.2
+    times = np.linspace(0.0, duration, 41)
+    u = times / duration
+    positions = np.column_stack([distance * (3 * u**2 - 2 * u**3), np.zeros_like(u)])
+    trajectory = Trajectory(times, positions, ("rail", "j1"))
+    result = trajectory_response(one_link, trajectory, Damping.modal(0.02), after_s=0.05)
+    reference = one_link_reference(
+        lambda t: 6 * distance / duration**2 * (1 - 2 * t / duration),
+        duration,
+        0.02,
+        result.times_s,
+    )
+    assert np.max(np.abs(result.dynamic_error_m[:, 0] - reference)) <= 1e-5 * np.max(
+        np.abs(reference)
+    )
