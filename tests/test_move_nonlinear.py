@@ -22,8 +22,10 @@ import pytest
 from augmented_dynamics import AugmentedDynamics, RailTrapezoid
 
 from railflex.compliance import ElasticModel
+from railflex.error.move import modal_response, rail_move
 from railflex.error.trajectory import trajectory_response
 from railflex.methods.damping import Damping
+from railflex.methods.profile import trapezoid
 
 POSITIONS = np.array([0.3, 0.0, 0.3, 0.4, 0.8, 0.0, 0.3])
 ZETA = 0.02
@@ -77,6 +79,14 @@ def test_nonlinear_error_history_agrees_to_first_order(runs):
     d_gap = float(np.max(np.linalg.norm(dynamic_nl - dynamic_lin, axis=1)))
     assert d_gap <= 5 * (theta_max + rho_g) * e_max
     assert d_max > 1e-6  # a move that does deflect the arm (microns)
+    # and the closed form of railflex.error.move (the dynamic error, M held constant)
+    profile = trapezoid(DISTANCE_M, VMAX_M_S, AMAX_M_S2)
+    closed = rail_move(elastic, POSITIONS, profile, Damping.modal(ZETA), after_s=AFTER_S)
+    eta = modal_response(
+        closed.omega_rad_s, closed.damping_ratio, closed.forcing, profile, sim.times_s
+    )
+    c_gap = float(np.max(np.linalg.norm(dynamic_nl - eta @ closed.tool_modes.T, axis=1)))
+    assert c_gap <= 5 * (theta_max + rho_g) * e_max
 
 
 def test_the_rail_move_deflects_only_dynamically_about_the_sag(runs):

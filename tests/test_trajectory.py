@@ -27,8 +27,10 @@ from scipy.integrate import solve_ivp
 
 from railflex.compliance import ElasticModel, spec_from_dict
 from railflex.error.analysis import static_deflection
+from railflex.error.move import modal_response, rail_joint, rail_move
 from railflex.error.trajectory import (
     MIN_SAMPLES_PER_PERIOD,
+    ProfileMotion,
     Trajectory,
     TrajectoryError,
     read_trajectory,
@@ -37,6 +39,7 @@ from railflex.error.trajectory import (
 )
 from railflex.methods.damping import Damping
 from railflex.methods.modal import solve_modes
+from railflex.methods.profile import scurve
 from railflex.robot import load_robot
 
 MASS, LENGTH = 2.0, 0.3  # [kg], [m]
@@ -388,3 +391,29 @@ def test_clamped_spline_reproduces_a_cubic_rail_move(one_link):
     assert np.max(np.abs(result.dynamic_error_m[:, 0] - reference)) <= 1e-5 * np.max(
         np.abs(reference)
     )
+
+
+def test_bundled_arm_rail_profile_matches_rail_move(arm):
+    """The general solver (time-stepped, M(q) re-evaluated along the path) on a rail S-curve
+    against railflex.error.move's closed form, which keeps M constant (the trapezoid is
+    compared with the modal superposition above)."""
+    profile = scurve(0.05, 1.0, 20.0, 2000.0)
+    damping = Damping.modal(0.02)
+    closed = rail_move(arm, ARM_POSITIONS, profile, damping, after_s=0.03)
+    motion = ProfileMotion(profile, ARM_POSITIONS, rail_joint(arm))
+    result = trajectory_response(arm, motion, damping, after_s=0.03)
+    eta = modal_response(
+        closed.omega_rad_s, closed.damping_ratio, closed.forcing, profile, result.times_s
+    )
+    reference = eta @ closed.tool_modes.T
+    peak = np.max(np.linalg.norm(reference, axis=1))
+    assert np.max(np.abs(result.dynamic_error_m - reference)) <= 1e-4 * peak
+    assert np.allclose(result.omega_rad_s, closed.omega_rad_s, rtol=1e-12)
+    assert np.allclose(result.mode_residual_m, closed.mode_residual_m, rtol=1e-3, atol=1e-6 * peak)
+    # figures: the closed form refines its maxima, this grid (32 per period) samples them
+    assert closed.peak_error_m * math.cos(math.pi / 32) - 1e-4 * peak <= result.peak_error_m
+    assert result.peak_error_m <= closed.peak_error_m * (1 + 1e-4)
+    assert closed.residual_error_m * math.cos(math.pi / 32) - 1e-4 * peak <= (
+        result.residual_error_m
+    )
+    assert result.residual_error_m <= closed.residual_error_m * (1 + 1e-4)

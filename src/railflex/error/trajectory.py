@@ -45,6 +45,7 @@ from scipy.interpolate import CubicSpline
 
 from railflex.compliance.elastic_model import ElasticModel
 from railflex.error.analysis import inertia_and_mass
+from railflex.error.move import DEFAULT_AFTER_S, DEFAULT_MOVE_ZETA, DEFAULT_TOLERANCE_M
 from railflex.exceptions import ConfigurationError, ParameterError
 from railflex.methods.damping import (
     Damping,
@@ -58,6 +59,7 @@ from railflex.methods.modal import (
     scaled_eigenproblem,
     solve_modes,
 )
+from railflex.methods.profile import MoveProfile
 from railflex.robot import Robot
 
 #: The sampling rule: at least this many samples per period of each mode that must be resolved
@@ -68,12 +70,6 @@ MIN_SAMPLES_PER_PERIOD = 4
 POINTS_PER_PERIOD = 32
 #: Fewest samples a trajectory file must have.
 MIN_ROWS = 4
-#: Default modal damping ratio of the moves.
-DEFAULT_ZETA = 0.02
-#: Default time the joints hold still after the last sample [s].
-DEFAULT_AFTER_S = 1.0
-#: Default tool tolerance of the settling time [m].
-DEFAULT_TOLERANCE_M = 10e-6
 #: solve_ivp's default relative tolerance and absolute tolerance on theta [rad] (that on the
 #: rates theta' is atol times the lowest natural frequency [rad/s]).
 DEFAULT_RTOL = 1e-6
@@ -167,6 +163,37 @@ class SplineMotion:
 
     def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self._spline(t), self._velocity(t), self._acceleration(t)
+
+
+class ProfileMotion:
+    """A rail move (:class:`~railflex.methods.profile.MoveProfile`) as a :class:`JointMotion`:
+    the rail joint follows positions[rail] + s(t), the other joints hold ``positions``."""
+
+    def __init__(self, profile: MoveProfile, positions: np.ndarray, rail_index: int):
+        self.profile = profile
+        self.positions = np.asarray(positions, dtype=float)
+        self.rail_index = rail_index
+
+    @property
+    def start_s(self) -> float:
+        return 0.0
+
+    @property
+    def end_s(self) -> float:
+        return float(self.profile.move_time_s)
+
+    @property
+    def breakpoints(self) -> Sequence[float]:
+        return (0.0, *(float(t) for t in self.profile.event_times_s), self.end_s)
+
+    def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        positions = self.positions.copy()
+        velocity = np.zeros_like(positions)
+        acceleration = np.zeros_like(positions)
+        positions[self.rail_index] += float(self.profile.position(t))
+        velocity[self.rail_index] = float(self.profile.velocity(t))
+        acceleration[self.rail_index] = float(self.profile.acceleration(t))
+        return positions, velocity, acceleration
 
 
 # -- reading --------------------------------------------------------------------------------
@@ -527,7 +554,7 @@ def trajectory_response(
         trajectory: Samples (:class:`Trajectory`, interpolated by its clamped cubic spline and
             checked by :func:`check_sampling`) or any :class:`JointMotion` (e.g. an exact
             profile), at rest at both ends.
-        damping: Modal ratios or Rayleigh; default modal zeta = :data:`DEFAULT_ZETA`.
+        damping: Modal ratios or Rayleigh; default modal zeta = :data:`DEFAULT_MOVE_ZETA`.
         tolerance_m: Tool tolerance of the settling time [m].
         after_s: How long the joints hold still after the last sample [s].
         rtol, atol: solve_ivp's (Radau) relative tolerance and absolute tolerance on theta
@@ -540,7 +567,7 @@ def trajectory_response(
         ParameterError: A non-positive or non-finite tolerance, after_s, rtol or atol, or
             resolve_modes outside 1..n_e.
     """
-    damping = Damping.modal(DEFAULT_ZETA) if damping is None else damping
+    damping = Damping.modal(DEFAULT_MOVE_ZETA) if damping is None else damping
     tolerance_m = _check_positive(tolerance_m, "tolerance_m", "m")
     after_s = _check_positive(after_s, "after_s", "s")
     rtol = _check_positive(rtol, "rtol", "")
