@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from railflex.cli import move_trajectory
 from railflex.cli.analyze import parse_damping
 from railflex.cli.common import (
     add_compliance_arguments,
@@ -104,6 +105,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="FILE.png",
         help="plot the residual vibration of the zv, zvd and ei shapers against a frequency error",
     )
+    move_trajectory.add_arguments(parser)
     add_json_argument(parser)
     parser.set_defaults(run=run)
 
@@ -134,6 +136,9 @@ def run(args: argparse.Namespace) -> int:
             f"--method {args.method} does not apply: a rail move is the modal response "
             "(drop --method)"
         )
+    if args.trajectory is not None:
+        _check_window(args.tolerance, args.after)
+        return move_trajectory.run(args)
     profile = parse_profile(args)
     _check_window(args.tolerance, args.after)
     damping = parse_damping(args.damping, args.rayleigh) or Damping.modal(DEFAULT_MOVE_ZETA)

@@ -446,8 +446,12 @@ class TrajectoryResult:
         omega_rad_s: Natural frequencies at the first sample, (n_e,) [rad/s].
         end_omega_rad_s: At the last sample, (n_e,) [rad/s].
         damping_ratio: zeta_n at the first sample, (n_e,).
+        end_damping_ratio: zeta_n at the last sample, (n_e,) (differs under Rayleigh damping).
         tolerance_m, after_s: As given.
         resolve_modes: Modes the sampling resolves (:func:`check_sampling`).
+        joint_names: The robot's joints, the columns of positions (nv,).
+        source: The trajectory file, or "" for a motion given in code.
+        damping: The damping used.
         solver: solve_ivp's method, tolerances and statistics.
     """
 
@@ -471,9 +475,13 @@ class TrajectoryResult:
     omega_rad_s: np.ndarray
     end_omega_rad_s: np.ndarray
     damping_ratio: np.ndarray
+    end_damping_ratio: np.ndarray
     tolerance_m: float
     after_s: float
     resolve_modes: int
+    joint_names: tuple[str, ...]
+    source: str
+    damping: Damping
     solver: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -486,15 +494,24 @@ class TrajectoryResult:
         return self.rotation_error_rad - self.static_rotation_error_rad
 
     def to_dict(self) -> dict[str, Any]:
-        """The figures (JSON; keys carry units, NaN settling as None)."""
+        """The figures (JSON; keys carry units, NaN settling as None), with the rail move's
+        keys (:meth:`railflex.error.move.MoveResult.to_dict`; a trajectory is not shaped)."""
         return {
+            "trajectory": self.source,
+            "joint_names": list(self.joint_names),
+            "q_start": self.positions[0].tolist(),
+            "q_end": self.positions[-1].tolist(),
             "move_time_s": self.move_time_s,
             "peak_error_m": self.peak_error_m,
             "residual_error_m": self.residual_error_m,
             "settling_time_s": (None if math.isnan(self.settling_time_s) else self.settling_time_s),
             "tolerance_m": self.tolerance_m,
             "after_s": self.after_s,
+            "damping": self.damping.to_dict(),
             "damping_ratio": self.damping_ratio.tolist(),
+            "shaper": "none",
+            "shaper_delay_s": 0.0,
+            "shaper_band_5pct": None,
             "omega_rad_s": self.omega_rad_s.tolist(),
             "end_omega_rad_s": self.end_omega_rad_s.tolist(),
             "mode_residual_m": self.mode_residual_m.tolist(),
@@ -687,9 +704,13 @@ def trajectory_response(
         omega_rad_s=omega0,
         end_omega_rad_s=modes_end.omega_rad_s,
         damping_ratio=zeta0,
+        end_damping_ratio=zeta_end,
         tolerance_m=tolerance_m,
         after_s=after_s,
         resolve_modes=resolve_modes,
+        joint_names=tuple(elastic.robot.joint_names),
+        source=trajectory.source if isinstance(trajectory, Trajectory) else "",
+        damping=damping,
         solver={
             "method": "Radau",
             "rtol": rtol,
