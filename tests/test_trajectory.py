@@ -1,11 +1,12 @@
 """General joint trajectories (railflex.error.trajectory) held to independent references.
 
-- One link on a rail (a point mass m on a massless link of length L perpendicular to the rail,
-  one rotational spring kappa at its joint): theta'' + 2 zeta omega theta' + omega^2 theta =
-  s''(t) / L with omega^2 = kappa / (m L^2) (Lagrange, linearised), tool error -L theta along
-  the rail. Undamped trapezoid: the residual tool amplitude 4 a / omega^2
-  |sin(omega T_a / 2) sin(omega (T_a + T_c) / 2)| (model.md section 6); damped and along a
-  sampled trajectory: against this ODE integrated by solve_ivp (DOP853).
+- One link on a rail (test_move.py's one-mode model: a point mass m at a on a link
+  perpendicular to the rail, the link's own I, the tool at d, one rotational spring kappa):
+  theta'' + 2 zeta omega theta' + omega^2 theta = c s''(t), omega^2 = kappa / (m a^2 + I),
+  c = m a / (m a^2 + I) (Lagrange, linearised), tool error -d theta along the rail. Undamped
+  trapezoid: the residual tool amplitude d c 4 a_rail / omega^2 |sin(omega T_a / 2)
+  sin(omega (T_a + T_c) / 2)| (model.md section 6); damped and along a sampled trajectory:
+  against this ODE integrated by solve_ivp (DOP853).
 - The bundled arm, rail only: against the modal superposition of damped step responses,
   written here from Pinocchio's CRBA and scipy's eigh.
 - A trajectory held still: no dynamic error, the static part is K^-1 g.
@@ -24,8 +25,10 @@ import pytest
 import scipy.linalg
 from augmented_dynamics import RailTrapezoid
 from scipy.integrate import solve_ivp
+from test_move import ARM, IZZ, KAPPA, MASS, TIP
+from test_move import one_mode as one_mode_fixture  # noqa: F401 (a fixture, used by name)
 
-from railflex.compliance import ElasticModel, spec_from_dict
+from railflex.compliance import ElasticModel
 from railflex.error.analysis import static_deflection
 from railflex.error.move import modal_response, rail_joint, rail_move
 from railflex.error.trajectory import (
@@ -40,61 +43,30 @@ from railflex.error.trajectory import (
 from railflex.methods.damping import Damping
 from railflex.methods.modal import solve_modes
 from railflex.methods.profile import scurve
-from railflex.robot import load_robot
 
-MASS, LENGTH = 2.0, 0.3  # [kg], [m]
-OMEGA = 2 * math.pi * 20.0  # [rad/s]
-KAPPA = OMEGA**2 * MASS * LENGTH**2  # [N m/rad]
-TINY = 1e-12  # the tip body's own inertia [kg m^2]: omega moves by TINY / (m L^2) ~ 1e-11
+# the one-mode model of tests/test_move.py: a point mass MASS at ARM on the link, the link's own
+# IZZ, the tool at TIP, one joint spring KAPPA: (m a^2 + I) theta'' - m a s'' + kappa theta = 0
+INERTIA = MASS * ARM**2 + IZZ  # [kg m^2]
+OMEGA = math.sqrt(KAPPA / INERTIA)  # [rad/s]
+COUPLING = MASS * ARM / INERTIA  # theta'' per unit rail acceleration [rad per m]
 
 ARM_POSITIONS = np.array([0.3, 0.0, 0.3, 0.4, 0.8, 0.0, 0.3])
 
 
 @pytest.fixture(scope="module")
-def one_link(tmp_path_factory) -> ElasticModel:
-    """A prismatic rail along x, one revolute joint about z, a link along y with its mass at
-    the tip (the tool), one joint spring kappa."""
-    path = tmp_path_factory.mktemp("one_link") / "one_link.urdf"
-    path.write_text(
-        f"""<robot name="rail_link">
-  <link name="base"/>
-  <link name="carriage"><inertial><mass value="1"/>
-    <inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <link name="arm"><inertial><origin xyz="0 {LENGTH} 0"/><mass value="{MASS}"/>
-    <inertia ixx="{TINY}" iyy="{TINY}" izz="{TINY}" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <link name="tool"/>
-  <joint name="rail" type="prismatic"><parent link="base"/><child link="carriage"/>
-    <axis xyz="1 0 0"/><limit lower="0" upper="2" effort="1" velocity="1"/></joint>
-  <joint name="j1" type="revolute"><parent link="carriage"/><child link="arm"/>
-    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
-  <joint name="tool_joint" type="fixed"><parent link="arm"/><child link="tool"/>
-    <origin xyz="0 {LENGTH} 0"/></joint>
-</robot>"""
-    )
-    robot = load_robot(path, tool="tool")
-    spec = spec_from_dict(
-        {
-            "name": "one spring",
-            "element": [
-                {
-                    "name": "s1",
-                    "kind": "joint",
-                    "joint": "j1",
-                    "torsional_stiffness_n_m_per_rad": KAPPA,
-                }
-            ],
-        }
-    )
-    return ElasticModel(robot, spec)
+def one_link(request) -> ElasticModel:
+    """tests/test_move.py's one-mode model."""
+    return request.getfixturevalue("one_mode_fixture")
 
 
 def one_link_reference(acceleration, t_end, zeta, times):
-    """The one-link ODE theta'' + 2 zeta omega theta' + omega^2 theta = s''(t) / L from rest,
-    integrated by DOP853 (rtol 1e-11), the rail held after t_end; tool error -L theta [m]."""
+    """The one-mode ODE theta'' + 2 zeta omega theta' + omega^2 theta = COUPLING s''(t) from
+    rest, integrated by DOP853 (rtol 1e-11), the rail held after t_end; tool error -TIP theta
+    [m] along the rail."""
 
     def rhs(t, y):
         s_dd = acceleration(t) if t < t_end else 0.0
-        return [y[1], s_dd / LENGTH - 2 * zeta * OMEGA * y[1] - OMEGA**2 * y[0]]
+        return [y[1], COUPLING * s_dd - 2 * zeta * OMEGA * y[1] - OMEGA**2 * y[0]]
 
     sol = solve_ivp(
         rhs,
@@ -106,13 +78,13 @@ def one_link_reference(acceleration, t_end, zeta, times):
         dense_output=True,
         max_step=2 * math.pi / OMEGA / 20,
     )
-    return -LENGTH * sol.sol(times)[0]
+    return -TIP * sol.sol(times)[0]
 
 
 def test_one_link_frequency_is_the_closed_form(one_link):
     move = RailTrapezoid([0.0, 0.0], 0, 0.2, 0.5, 5.0)
     result = trajectory_response(one_link, move, Damping.modal(0.0), after_s=0.05)
-    expected = math.sqrt(KAPPA / (MASS * LENGTH**2 + TINY))
+    expected = math.sqrt(KAPPA / INERTIA)
     assert result.omega_rad_s[0] == pytest.approx(expected, rel=1e-9)
 
 
@@ -126,12 +98,17 @@ def test_one_link_undamped_residual_is_the_closed_form(one_link, distance, vmax,
     end = np.flatnonzero(result.times_s == result.end_s)[0]
     theta, rate = result.theta[end, 0], result.theta_rate[end, 0]
     omega = result.omega_rad_s[0]
-    amplitude = LENGTH * math.hypot(theta, rate / omega)
+    amplitude = TIP * math.hypot(theta, rate / omega)
     t_a, t_c = move.t_a, move.t_c
     expected = (
-        4 * amax / omega**2 * abs(math.sin(omega * t_a / 2) * math.sin(omega * (t_a + t_c) / 2))
+        TIP
+        * COUPLING
+        * 4
+        * amax
+        / omega**2
+        * abs(math.sin(omega * t_a / 2) * math.sin(omega * (t_a + t_c) / 2))
     )
-    scale = 4 * amax / omega**2
+    scale = TIP * COUPLING * 4 * amax / omega**2
     assert amplitude == pytest.approx(expected, abs=1e-6 * scale)
     # the figure, the largest sample of |e| after the end: 32 points per period miss the
     # crest by at most 1 - cos(pi / 32)
@@ -140,13 +117,13 @@ def test_one_link_undamped_residual_is_the_closed_form(one_link, distance, vmax,
 
 
 def test_one_link_residual_vanishes_when_the_ramp_lasts_a_period(one_link):
-    period = 2 * math.pi / math.sqrt(KAPPA / (MASS * LENGTH**2 + TINY))
+    period = 2 * math.pi / OMEGA
     amax = 2.0
     vmax = amax * period  # T_a = one period, then a cruise
     move = RailTrapezoid([0.0, 0.0], 0, vmax * 3 * period, vmax, amax)
     assert move.t_a == pytest.approx(period)
     result = trajectory_response(one_link, move, Damping.modal(0.0), after_s=0.1)
-    assert result.residual_error_m <= 1e-6 * 4 * amax / (2 * math.pi / period) ** 2
+    assert result.residual_error_m <= 1e-6 * TIP * COUPLING * 4 * amax / OMEGA**2
 
 
 def test_one_link_damped_history_matches_solve_ivp(one_link):
@@ -194,7 +171,7 @@ def test_sampled_rail_trajectory_matches_solve_ivp(one_link, tmp_path):
     trajectory = read_trajectory(path, one_link.robot)
     result = trajectory_response(one_link, trajectory, Damping.modal(0.02), after_s=0.1)
     reference = one_link_reference(acceleration, duration, 0.02, result.times_s)
-    bound = duration * 3 / 8 * h**2 * fourth / OMEGA
+    bound = TIP * COUPLING * duration * 3 / 8 * h**2 * fourth / OMEGA
     assert np.max(np.abs(result.dynamic_error_m[:, 0] - reference)) <= bound
     assert bound <= 0.01 * np.max(np.abs(reference))  # the comparison says something
 

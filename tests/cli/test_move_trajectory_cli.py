@@ -9,25 +9,13 @@ from functools import cache
 import numpy as np
 import pytest
 from cli_cases import RAIL_ARM_JOINTS, run_cli, run_error, run_json
+from test_move_cli import KEYS  # the rail move's keys, the same for a trajectory
 
 from railflex.compliance import ElasticModel, preset
 from railflex.error.trajectory import read_trajectory, trajectory_response
 from railflex.methods.damping import Damping
 from railflex.robot import load_robot
 
-KEYS = {
-    "move_time_s",
-    "peak_error_m",
-    "residual_error_m",
-    "settling_time_s",
-    "tolerance_m",
-    "damping_ratio",
-    "shaper",
-    "shaper_delay_s",
-    "omega_rad_s",
-    "shaper_band_5pct",
-    "mode_residual_m",
-}
 START = np.array([0.2, 0.0, 0.3, 0.4, 0.8, 0.0, 0.3])
 CHANGE = np.array([0.05, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0])
 HEADER = "t," + ",".join(RAIL_ARM_JOINTS)
