@@ -312,12 +312,14 @@ def check_sampling(trajectory: Trajectory, omega_rad_s: np.ndarray, resolve_mode
     omega = float(omega_rad_s[resolve_modes - 1])
     limit = 2 * math.pi / omega / MIN_SAMPLES_PER_PERIOD
     step = np.diff(trajectory.times_s)
-    worst = int(np.argmax(step))
-    if step[worst] > limit * (1 + 1e-12):
+    coarse = np.flatnonzero(step > limit * (1 + 1e-12))
+    if coarse.size:
+        first = int(coarse[0])
         where = f"{trajectory.source}: " if trajectory.source else ""
         raise TrajectoryError(
-            f"{where}sampling too coarse: {step[worst]:.6g} s between rows {worst + 1} and "
-            f"{worst + 2}; the trajectory must resolve mode {resolve_modes} "
+            f"{where}sampling too coarse: {step[first]:.6g} s between rows {first + 1} and "
+            f"{first + 2} (the first of {coarse.size} such gaps); the trajectory must resolve "
+            f"mode {resolve_modes} "
             f"({omega / (2 * math.pi):.6g} Hz) with at least {MIN_SAMPLES_PER_PERIOD} samples per "
             f"period, a spacing of at most {limit:.6g} s: resample it finer"
         )
