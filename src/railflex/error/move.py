@@ -94,20 +94,40 @@ class MoveFigures:
     mode_residual_m: np.ndarray
 
 
-@dataclass
 class _Segment:
     """One stretch between events, for every configuration: e(tau) = qs0 + qs1 tau +
-    Re(sum_n P_n exp(lambda_n tau)), tau in [0, duration), P_n = v_n Z_n (N, 3, n)."""
+    sum_n v_n Re(Z_n exp(lambda_n tau)), tau in [0, duration).
 
-    qs0: np.ndarray  # (N, 3)
-    qs1: np.ndarray  # (N, 3)
-    phasor: np.ndarray  # (N, 3, n) complex
-    duration: float
+    Attributes:
+        qs0, qs1: Quasi-static part at tau = 0 and its slope, (N, 3) [m, m/s].
+        modes: The tool's images of the modes v_n, (N, 3, n) [m per unit eta].
+        z: Modal phasors Z_n at tau = 0, (N, n) complex.
+        phasor: P_n = v_n Z_n, (N, 3, n) complex.
+        amplitude: |v_n| |Z_n| (N, n) [m]: |v_n Re(Z_n exp(lambda_n tau))| <= it
+            exp(-sigma_n tau).
+        top: The two modes of largest amplitude per configuration, (N, 2) (both the one mode
+            when n = 1).
+    """
 
-    @property
-    def amplitude(self) -> np.ndarray:
-        """|v_n| |Z_n| (N, n) [m]: |Re(P_n exp(lambda_n tau))| <= it exp(-sigma_n tau)."""
-        return np.sqrt(np.sum(self.phasor.real**2 + self.phasor.imag**2, axis=1))
+    def __init__(
+        self, qs0: np.ndarray, qs1: np.ndarray, modes: np.ndarray, z: np.ndarray, duration: float
+    ):
+        self.qs0, self.qs1, self.modes, self.z = qs0, qs1, modes, z
+        self.duration = duration
+        self.phasor = modes * z[:, None, :]
+        self.modulus = np.abs(z)
+        self.amplitude = np.linalg.norm(modes, axis=1) * self.modulus
+        order = np.argsort(-self.amplitude, axis=1, kind="stable")
+        self.top = order[:, :2] if z.shape[1] > 1 else np.repeat(order, 2, axis=1)
+        m = np.arange(z.shape[0])
+        first, second = self.top[:, 0], self.top[:, 1]
+        self.w1 = modes[m, :, first] * self.modulus[m, first, None]  # (N, 3)
+        self.w2 = modes[m, :, second] * self.modulus[m, second, None]
+        self.rest = self.amplitude.copy()  # the other modes' amplitudes
+        self.rest[m, first] = 0.0
+        self.rest[m, second] = 0.0
+        if z.shape[1] == 1:
+            self.w2 = np.zeros_like(self.w1)
 
 
 class _Sampler:
@@ -159,16 +179,34 @@ class _Sampler:
         return np.sqrt(np.einsum("mki,mki->mk", e, e))
 
     def bound(self, seg: _Segment, rows: np.ndarray, tau: np.ndarray, end: float) -> np.ndarray:
-        """Upper bound of |e| over [tau, end] (M,) [m]: the larger quasi-static end (|qs| is
-        convex along the segment) plus the phasors' envelope at tau."""
-        start = np.linalg.norm(seg.qs0[rows] + seg.qs1[rows] * tau[:, None], axis=1)
-        stop = (
-            np.linalg.norm(seg.qs0[rows] + seg.qs1[rows] * end, axis=1)
-            if math.isfinite(end)
-            else start
-        )
-        envelope = np.sum(seg.amplitude[rows] * np.exp(-self.decay[rows] * tau[:, None]), axis=1)
-        return np.maximum(start, stop) + envelope
+        """Upper bound of |e| over [tau, end] (M,) [m].
+
+        Mode n contributes v_n times a number within +-r_n, r_n = |Z_n| exp(-sigma_n tau),
+        so e lies in qs + a zonotope; |.| is convex, so its maximum is at a vertex: exact over
+        the vertices of the two largest modes (and both ends of the segment, qs being affine
+        in tau), the others added by the triangle inequality. Decreasing in tau.
+        """
+        decay = self.decay[rows]
+        top = seg.top[rows]
+        fade = np.exp(-np.take_along_axis(decay, top, axis=1) * tau[:, None])  # (M, 2)
+        w1 = seg.w1[rows] * fade[:, :1]
+        w2 = seg.w2[rows] * fade[:, 1:]
+        rest = np.sum(seg.rest[rows] * np.exp(-decay * tau[:, None]), axis=1)
+        ends = [seg.qs0[rows] + seg.qs1[rows] * tau[:, None]]
+        if math.isfinite(end):
+            ends.append(seg.qs0[rows] + seg.qs1[rows] * end)
+        best = np.zeros(tau.shape[0])
+        for q in ends:
+            for a in (w1 + w2, w1 - w2):
+                best = np.maximum(best, np.linalg.norm(q + a, axis=1))
+                best = np.maximum(best, np.linalg.norm(q - a, axis=1))
+        return best + rest
+
+
+def _view(rows: np.ndarray, total: int) -> np.ndarray | slice:
+    """``rows`` as an index, or the whole-axis slice (a view, no copy) when it is all of
+    ``range(total)``."""
+    return slice(None) if rows.size == total else rows
 
 
 @dataclass
@@ -190,13 +228,15 @@ def _scan(sampler: _Sampler, seg: _Segment, index: int, end: float, best: _Maxim
     step = sampler.step
     active = np.arange(step.shape[0])
     start = np.zeros(step.shape[0])
+    total = step.shape[0]
     while active.size:
         tau0 = start[active]
-        live = (tau0 < end) & (sampler.bound(seg, active, tau0, end) > best.value[active])
+        rows = _view(active, total)
+        live = (tau0 < end) & (sampler.bound(seg, rows, tau0, end) > best.value[active])
         active, tau0 = active[live], tau0[live]
         if not active.size:
             break
-        values = sampler.block(seg, active, tau0)
+        values = sampler.block(seg, _view(active, total), tau0)
         tau = tau0[:, None] + step[active, None] * _OFFSETS
         values[tau >= end] = -1.0
         j = np.argmax(values, axis=1)
@@ -380,10 +420,11 @@ def move_figures(
     times = profile.event_times_s
     segments = [
         _Segment(
-            qs0=q_accel * accel[k] + q_jerk * slope[k],
-            qs1=q_accel * slope[k],
-            phasor=tool_modes * phasors[k][:, None, :],
-            duration=float(times[k + 1] - times[k]),
+            q_accel * accel[k] + q_jerk * slope[k],
+            q_accel * slope[k],
+            tool_modes,
+            phasors[k],
+            float(times[k + 1] - times[k]),
         )
         for k in range(times.size - 1)
     ]
@@ -392,7 +433,7 @@ def move_figures(
         _scan(sampler, seg, k, seg.duration, peak)
     peak_m = _refine(sampler, segments, peak, math.inf)
     zero = np.zeros((n_conf, 3))
-    free = _Segment(zero, zero, tool_modes * phasors[-1][:, None, :], math.inf)
+    free = _Segment(zero, zero, tool_modes, phasors[-1], math.inf)
     residual = _Maximum.empty(n_conf)
     _scan(sampler, free, 0, after_s, residual)
     residual_m = _refine(sampler, [free], residual, after_s)
