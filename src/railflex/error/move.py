@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Union
 
 import numpy as np
 import pinocchio as pin
@@ -63,6 +63,10 @@ _OFFSETS = np.arange(_BLOCK, dtype=float)
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 #: Golden-section steps of a maximum's refinement: the bracket 2h shrinks to 2h 0.618^20.
 _GOLDEN_STEPS = 20
+
+
+#: Rows of a batch: an index array, or ``slice(None)`` for all of them (a view).
+Rows = Union[np.ndarray, slice]  # noqa: UP007 (a runtime alias on Python 3.10)
 
 
 class NoRailError(ConfigurationError):
@@ -155,11 +159,11 @@ class _Sampler:
             filled += count
         self.table = np.concatenate([powers.real, powers.imag], axis=2)
 
-    def phase(self, rows: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    def phase(self, rows: Rows, tau: np.ndarray) -> np.ndarray:
         """exp(lambda_n tau) (M, n) for tau (M,) [s]."""
         return np.exp(self.lam[rows] * tau[:, None])
 
-    def block(self, seg: _Segment, rows: np.ndarray, tau0: np.ndarray) -> np.ndarray:
+    def block(self, seg: _Segment, rows: Rows, tau0: np.ndarray) -> np.ndarray:
         """|e| at tau0 + s h, s < _BLOCK, shape (M, _BLOCK) [m]."""
         p = seg.phasor[rows] * self.phase(rows, tau0)[:, None, :]  # (M, 3, n)
         coefficients = np.concatenate([p.real, -p.imag], axis=2).transpose(0, 2, 1)
@@ -178,7 +182,7 @@ class _Sampler:
         e += seg.qs0[rows, None, :] + seg.qs1[rows, None, :] * tau[:, :, None]
         return np.sqrt(np.einsum("mki,mki->mk", e, e))
 
-    def bound(self, seg: _Segment, rows: np.ndarray, tau: np.ndarray, end: float) -> np.ndarray:
+    def bound(self, seg: _Segment, rows: Rows, tau: np.ndarray, end: float) -> np.ndarray:
         """Upper bound of |e| over [tau, end] (M,) [m].
 
         Mode n contributes v_n times a number within +-r_n, r_n = |Z_n| exp(-sigma_n tau),
@@ -203,7 +207,7 @@ class _Sampler:
         return best + rest
 
 
-def _view(rows: np.ndarray, total: int) -> np.ndarray | slice:
+def _view(rows: np.ndarray, total: int) -> Rows:
     """``rows`` as an index, or the whole-axis slice (a view, no copy) when it is all of
     ``range(total)``."""
     return slice(None) if rows.size == total else rows
