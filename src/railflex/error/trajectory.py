@@ -45,7 +45,13 @@ from scipy.interpolate import CubicSpline
 
 from railflex.compliance.elastic_model import ElasticModel
 from railflex.error.analysis import inertia_and_mass
-from railflex.error.move import DEFAULT_AFTER_S, DEFAULT_MOVE_ZETA, DEFAULT_TOLERANCE_M
+from railflex.error.move import (
+    DEFAULT_AFTER_S,
+    DEFAULT_MOVE_ZETA,
+    DEFAULT_TOLERANCE_M,
+    MoveFigures,
+    figures_dict,
+)
 from railflex.exceptions import ConfigurationError, ParameterError
 from railflex.methods.damping import (
     Damping,
@@ -495,6 +501,16 @@ class TrajectoryResult:
     def dynamic_rotation_error_rad(self) -> np.ndarray:
         return self.rotation_error_rad - self.static_rotation_error_rad
 
+    @property
+    def figures(self) -> MoveFigures:
+        """The figures as the rail move's :class:`~railflex.error.move.MoveFigures` (N = 1)."""
+        return MoveFigures(
+            np.array([self.peak_error_m]),
+            np.array([self.residual_error_m]),
+            np.array([self.settling_time_s]),
+            self.mode_residual_m[None],
+        )
+
     def to_dict(self) -> dict[str, Any]:
         """The figures (JSON; keys carry units, NaN settling as None), with the rail move's
         keys (:meth:`railflex.error.move.MoveResult.to_dict`; a trajectory is not shaped)."""
@@ -503,10 +519,7 @@ class TrajectoryResult:
             "joint_names": list(self.joint_names),
             "q_start": self.positions[0].tolist(),
             "q_end": self.positions[-1].tolist(),
-            "move_time_s": self.move_time_s,
-            "peak_error_m": self.peak_error_m,
-            "residual_error_m": self.residual_error_m,
-            "settling_time_s": (None if math.isnan(self.settling_time_s) else self.settling_time_s),
+            **figures_dict(self.figures, self.move_time_s),
             "tolerance_m": self.tolerance_m,
             "after_s": self.after_s,
             "damping": self.damping.to_dict(),
@@ -516,7 +529,6 @@ class TrajectoryResult:
             "shaper_band_5pct": None,
             "omega_rad_s": self.omega_rad_s.tolist(),
             "end_omega_rad_s": self.end_omega_rad_s.tolist(),
-            "mode_residual_m": self.mode_residual_m.tolist(),
             "static_error_start_m": self.static_error_m[0].tolist(),
             "static_error_end_m": self.static_error_m[-1].tolist(),
             "peak_total_error_m": float(np.max(np.linalg.norm(self.error_m, axis=1))),

@@ -56,11 +56,11 @@ def plot(result: TrajectoryResult, path: str | Path, title: str = "") -> Path:
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise OutputError(f"cannot write {path}: the plot is a PNG; name it FILE.png")
-    from matplotlib.figure import Figure
+    from railflex.studies.plots import _figure, _save
 
     t_ms = result.times_s * 1e3
     end_ms = result.end_s * 1e3
-    fig = Figure(figsize=(10, 7), layout="constrained")
+    fig = _figure(10, 7)
     top, bottom = fig.subplots(2, 1, sharex=True)
     for i, name in enumerate(result.joint_names):
         if np.any(result.velocities[:, i]):
@@ -102,8 +102,4 @@ def plot(result: TrajectoryResult, path: str | Path, title: str = "") -> Path:
     bottom.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
-    try:
-        fig.savefig(path, dpi=110)
-    except OSError as exc:
-        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from exc
-    return path
+    return _save(fig, path)
