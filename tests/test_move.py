@@ -301,7 +301,7 @@ def test_figures_against_a_dense_brute_force(arm_modal, profile):
         np.testing.assert_allclose(fig.residual_error_m[i], ea.max(), rtol=1e-3)
         above = np.flatnonzero(ea >= tolerance)
         settle = 0.0 if not above.size else t_after[above[-1]] - end
-        np.testing.assert_allclose(fig.settling_time_s[i], settle, atol=5e-5)
+        np.testing.assert_allclose(fig.settling_time_s[i], settle, atol=2 * after / 50_000)
         amplitude = np.abs(modal_response(omega[i], zeta[i], forcing[i], profile, t_after[:1]))
         assert np.all(
             fig.mode_residual_m[i]

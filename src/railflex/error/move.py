@@ -253,6 +253,27 @@ def _scan(sampler: _Sampler, seg: _Segment, index: int, end: float, best: _Maxim
         start[active] = tau0 + step[active] * _BLOCK
 
 
+def _local_max(
+    sampler: _Sampler, seg: _Segment, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Golden-section search of the largest |e| on [lo, hi] (M,) per configuration of ``rows``:
+    (value [m], tau [s]), each (M,)."""
+    a = hi - _GOLDEN * (hi - lo)
+    b = lo + _GOLDEN * (hi - lo)
+    f = sampler.at(seg, rows, np.stack([a, b], axis=1))
+    fa, fb = f[:, 0], f[:, 1]
+    for _ in range(_GOLDEN_STEPS):
+        left = fa > fb  # the maximum lies in [lo, b]
+        hi = np.where(left, b, hi)
+        lo = np.where(left, lo, a)
+        a_new = np.where(left, hi - _GOLDEN * (hi - lo), b)
+        b_new = np.where(left, a, lo + _GOLDEN * (hi - lo))
+        fx = sampler.at(seg, rows, np.where(left, a_new, b_new)[:, None])[:, 0]
+        fa, fb = np.where(left, fx, fb), np.where(left, fa, fx)
+        a, b = a_new, b_new
+    return np.maximum(fa, fb), np.where(fa > fb, a, b)
+
+
 def _refine(
     sampler: _Sampler, segments: list[_Segment], best: _Maximum, limit: float
 ) -> np.ndarray:
@@ -267,23 +288,10 @@ def _refine(
         end = min(seg.duration, limit)
         lo = np.maximum(best.tau[rows] - sampler.step[rows], 0.0)
         hi = np.minimum(best.tau[rows] + sampler.step[rows], end)
-        a = hi - _GOLDEN * (hi - lo)
-        b = lo + _GOLDEN * (hi - lo)
-        f = sampler.at(seg, rows, np.stack([a, b], axis=1))
-        fa, fb = f[:, 0], f[:, 1]
-        for _ in range(_GOLDEN_STEPS):
-            left = fa > fb  # the maximum lies in [lo, b]
-            hi = np.where(left, b, hi)
-            lo = np.where(left, lo, a)
-            a_new = np.where(left, hi - _GOLDEN * (hi - lo), b)
-            b_new = np.where(left, a, lo + _GOLDEN * (hi - lo))
-            fx = sampler.at(seg, rows, np.where(left, a_new, b_new)[:, None])[:, 0]
-            fa, fb = np.where(left, fx, fb), np.where(left, fa, fx)
-            a, b = a_new, b_new
-        value = np.maximum(fa, fb)
+        value, tau = _local_max(sampler, seg, rows, lo, hi)
         better = value > out[rows]
         out[rows[better]] = value[better]
-        best.tau[rows[better]] = np.where(fa > fb, a, b)[better]
+        best.tau[rows[better]] = tau[better]
     return out
 
 
@@ -484,24 +492,56 @@ def _settling(
     top = np.minimum(tau + step, after)
     unsure = _envelope(sampler, amplitude, rows, top)[0] >= tolerance
     top[unsure] = after
-    found = np.full(rows.size, np.nan)
+    found = np.full(rows.size, np.nan)  # a time with |e| >= tol
+    after_hit = np.full(rows.size, np.nan)  # a later one, one sample on, with |e| < tol
+    omega2 = np.abs(sampler.lam) ** 2
     active = np.arange(rows.size)
     while active.size:
         r = rows[active]
         low = top[active] - step[active] * (_BLOCK - 1)
-        values = sampler.block(free, r, np.maximum(low, 0.0))
-        tau_s = np.maximum(low, 0.0)[:, None] + step[active, None] * _OFFSETS
+        start = np.maximum(low, 0.0)
+        values = sampler.block(free, r, start)
+        tau_s = start[:, None] + step[active, None] * _OFFSETS
         values[tau_s > top[active, None]] = -1.0
-        hit = values >= tolerance
-        any_hit = hit.any(axis=1)
-        last = _BLOCK - 1 - np.argmax(hit[:, ::-1], axis=1)
-        found[active[any_hit]] = tau_s[any_hit, last[any_hit]]
-        exhausted = ~any_hit & (low <= 0.0)
-        found[active[exhausted]] = res_tau[r[exhausted]]  # only the refined maximum reached it
+        # between two samples |e| exceeds the larger by at most h^2 / 8 max |e''|
+        curvature = np.sum(
+            free.amplitude[r] * omega2[r] * np.exp(-sampler.decay[r] * start[:, None]), axis=1
+        )
+        near = tolerance - step[active] ** 2 / 8.0 * curvature
+        done = np.zeros(active.size, dtype=bool)
+        while True:
+            candidate = (values >= near[:, None]) & ~done[:, None]
+            has = np.flatnonzero(candidate.any(axis=1))
+            if not has.size:
+                break
+            last = _BLOCK - 1 - np.argmax(candidate[has, ::-1], axis=1)
+            tau_c, v_c = tau_s[has, last], values[has, last]
+            sure = v_c >= tolerance
+            peak, where = v_c, tau_c.copy()
+            unsure = np.flatnonzero(~sure)
+            if unsure.size:  # the largest |e| about it decides
+                h = step[active[has[unsure]]]
+                peak[unsure], where[unsure] = _local_max(
+                    sampler,
+                    free,
+                    r[has[unsure]],
+                    np.maximum(tau_c[unsure] - h, 0.0),
+                    tau_c[unsure] + h,
+                )
+            hit = peak >= tolerance
+            rows_hit = has[hit]
+            found[active[rows_hit]] = where[hit]
+            after_hit[active[rows_hit]] = tau_c[hit] + step[active[rows_hit]]
+            done[rows_hit] = True
+            values[has[~hit], last[~hit]] = -1.0  # not reaching the tolerance: drop it
+        exhausted = ~done & (low <= 0.0)
+        # only the refined maximum reached it
+        found[active[exhausted]] = res_tau[r[exhausted]]
+        after_hit[active[exhausted]] = res_tau[r[exhausted]] + step[active[exhausted]]
         top[active] = low - step[active]
-        active = active[~any_hit & ~exhausted]
+        active = active[~done & ~exhausted]
     lo = found
-    hi = found + step
+    hi = after_hit
     f_lo = sampler.at(free, rows, lo[:, None])[:, 0] - tolerance
     f_hi = sampler.at(free, rows, hi[:, None])[:, 0] - tolerance
     for _ in range(12):  # Illinois regula falsi on |e| - tol: f_lo >= 0 > f_hi
