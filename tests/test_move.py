@@ -297,8 +297,8 @@ def test_figures_against_a_dense_brute_force(arm_modal, profile):
             return np.linalg.norm(eta @ tool_modes[i].T, axis=1)
 
         e, ea = norm(t_during), norm(t_after)
-        np.testing.assert_allclose(fig.peak_error_m[i], e.max(), rtol=1e-3)
-        np.testing.assert_allclose(fig.residual_error_m[i], ea.max(), rtol=1e-3)
+        np.testing.assert_allclose(fig.peak_error_m[i], e.max(), rtol=1e-5)
+        np.testing.assert_allclose(fig.residual_error_m[i], ea.max(), rtol=1e-5)
         above = np.flatnonzero(ea >= tolerance)
         settle = 0.0 if not above.size else t_after[above[-1]] - end
         np.testing.assert_allclose(fig.settling_time_s[i], settle, atol=2 * after / 50_000)
@@ -455,3 +455,31 @@ def test_nonlinear_forward_dynamics_agrees_to_first_order(arm):
     theta = np.abs(result.theta).max()
     print(f"nonlinear gap {gap:.3g} of the peak {peak:.3g} m, max theta {theta:.3g} rad")
     assert gap < 50 * theta, (gap, theta)
+
+
+def test_figures_where_sampling_alone_misses(arm):
+    """Configurations (found by a 24-point search) where the best sample's neighbourhood is not
+    the highest peak (two modes of comparable share) or where a local maximum exceeds the
+    tolerance between two samples below it: the curvature-margin candidates catch both (before
+    them the peak was 1.5e-4 low and a settling time 4.4 ms early)."""
+    from physics_cases import random_positions
+
+    positions = random_positions(arm, 24)[[12, 15, 18]]
+    data = [move_modal_data(arm, p) for p in positions]
+    omega = np.array([d[0] for d in data])
+    forcing, tool_modes = np.array([d[3] for d in data]), np.array([d[4] for d in data])
+    zeta = np.full_like(omega, 0.02)
+    profile, tolerance, after = trapezoid(0.5, 1.0, 5.0), 3e-6, 0.5
+    fig = move_figures(omega, zeta, forcing, tool_modes, profile, tolerance, after)
+    end = profile.move_time_s
+    t_during, t_after = np.linspace(0, end, 100_001), np.linspace(end, end + after, 100_001)
+    for i in range(3):
+
+        def norm(t, i=i):
+            eta = modal_response(omega[i], zeta[i], forcing[i], profile, t)
+            return np.linalg.norm(eta @ tool_modes[i].T, axis=1)
+
+        e, ea = norm(t_during), norm(t_after)
+        np.testing.assert_allclose(fig.peak_error_m[i], e.max(), rtol=1e-5)
+        settle = t_after[np.flatnonzero(ea >= tolerance)[-1]] - end
+        np.testing.assert_allclose(fig.settling_time_s[i], settle, atol=2 * after / 100_000)

@@ -226,9 +226,17 @@ class _Maximum:
         return cls(np.zeros(n_conf), np.zeros(n_conf), np.full(n_conf, -1))
 
 
-def _scan(sampler: _Sampler, seg: _Segment, index: int, end: float, best: _Maximum) -> None:
+def _scan(
+    sampler: _Sampler,
+    seg: _Segment,
+    index: int,
+    end: float,
+    best: _Maximum,
+    log: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]],
+) -> None:
     """Sample |e| on [0, end) for each configuration while its bound over the rest exceeds
-    its running maximum; update ``best`` in place."""
+    its running maximum; update ``best`` in place, append (segment, rows, tau, values) of each
+    block to ``log``."""
     step = sampler.step
     active = np.arange(step.shape[0])
     start = np.zeros(step.shape[0])
@@ -243,6 +251,7 @@ def _scan(sampler: _Sampler, seg: _Segment, index: int, end: float, best: _Maxim
         values = sampler.block(seg, _view(active, total), tau0)
         tau = tau0[:, None] + step[active, None] * _OFFSETS
         values[tau >= end] = -1.0
+        log.append((index, active, tau, values))
         j = np.argmax(values, axis=1)
         top = values[np.arange(active.size), j]
         better = top > best.value[active]
@@ -275,24 +284,71 @@ def _local_max(
 
 
 def _refine(
-    sampler: _Sampler, segments: list[_Segment], best: _Maximum, limit: float
+    sampler: _Sampler,
+    segments: list[_Segment],
+    best: _Maximum,
+    limit: float,
+    log: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]],
 ) -> np.ndarray:
-    """The maxima refined between samples: golden-section search of the closed form on
-    [tau* - h, tau* + h] within its segment around each sampled maximum tau*; never below the
-    sample."""
+    """The maxima refined between samples by golden-section search of the closed form on
+    [tau - h, tau + h] within the segment: about the best sample, then about every other local
+    maximum of the samples within the curvature margin h^2 / 8 max|e''| of the refined value
+    (between two samples |e| exceeds the larger by at most that); never below the samples."""
     out = best.value.copy()
     for k, seg in enumerate(segments):
         rows = np.flatnonzero((best.segment == k) & (best.value > 0))
-        if not rows.size:
-            continue
-        end = min(seg.duration, limit)
-        lo = np.maximum(best.tau[rows] - sampler.step[rows], 0.0)
-        hi = np.minimum(best.tau[rows] + sampler.step[rows], end)
-        value, tau = _local_max(sampler, seg, rows, lo, hi)
-        better = value > out[rows]
-        out[rows[better]] = value[better]
-        best.tau[rows[better]] = tau[better]
+        if rows.size:
+            _improve(sampler, seg, rows, best.tau[rows], min(seg.duration, limit), out, best, k)
+    omega2 = np.abs(sampler.lam) ** 2
+    found: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for k, rows, tau, values in log:
+        seg = segments[k]
+        fade = np.exp(-sampler.decay[rows] * tau[:, :1])
+        margin = (
+            sampler.step[rows] ** 2
+            / 8.0
+            * np.sum(seg.amplitude[rows] * omega2[rows] * fade, axis=1)
+        )
+        edge = np.full((rows.size, 1), -np.inf)
+        left = np.concatenate([edge, values[:, :-1]], axis=1)
+        right = np.concatenate([values[:, 1:], edge], axis=1)
+        far = (best.segment[rows] != k)[:, None] | (
+            np.abs(tau - best.tau[rows, None]) > sampler.step[rows, None]
+        )
+        local = (values >= left) & (values >= right) & far & (values > 0)
+        local &= values >= (out[rows] - margin)[:, None]
+        r, c = np.nonzero(local)
+        if r.size:
+            found.setdefault(k, []).append((rows[r], tau[r, c]))
+    for k, pieces in found.items():
+        rows = np.concatenate([p[0] for p in pieces])
+        taus = np.concatenate([p[1] for p in pieces])
+        _improve(sampler, segments[k], rows, taus, min(segments[k].duration, limit), out, best, k)
     return out
+
+
+def _improve(
+    sampler: _Sampler,
+    seg: _Segment,
+    rows: np.ndarray,
+    tau: np.ndarray,
+    end: float,
+    out: np.ndarray,
+    best: _Maximum,
+    index: int,
+) -> None:
+    """Golden-section search about ``tau`` (rows may repeat); raise ``out`` and move ``best``
+    where it finds more."""
+    h = sampler.step[rows]
+    value, where = _local_max(
+        sampler, seg, rows, np.maximum(tau - h, 0.0), np.minimum(tau + h, end)
+    )
+    order = np.argsort(value, kind="stable")  # the largest per row is written last
+    rows, value, where = rows[order], value[order], where[order]
+    better = value > out[rows]
+    out[rows[better]] = value[better]
+    best.tau[rows[better]] = where[better]
+    best.segment[rows[better]] = index
 
 
 def _check_inputs(
@@ -441,14 +497,16 @@ def move_figures(
         for k in range(times.size - 1)
     ]
     peak = _Maximum.empty(n_conf)
+    log: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
     for k, seg in enumerate(segments):
-        _scan(sampler, seg, k, seg.duration, peak)
-    peak_m = _refine(sampler, segments, peak, math.inf)
+        _scan(sampler, seg, k, seg.duration, peak, log)
+    peak_m = _refine(sampler, segments, peak, math.inf, log)
     zero = np.zeros((n_conf, 3))
     free = _Segment(zero, zero, tool_modes, phasors[-1], math.inf)
     residual = _Maximum.empty(n_conf)
-    _scan(sampler, free, 0, after_s, residual)
-    residual_m = _refine(sampler, [free], residual, after_s)
+    log = []
+    _scan(sampler, free, 0, after_s, residual, log)
+    residual_m = _refine(sampler, [free], residual, after_s, log)
     settling = _settling(sampler, free, residual_m, residual.tau, tolerance_m, after_s)
     return MoveFigures(peak_m, residual_m, settling, free.amplitude)
 
