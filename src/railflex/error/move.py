@@ -23,11 +23,13 @@ w_step = (-1 + i zeta / sqrt(1 - zeta^2)) / omega^2 and
 w_ramp = 2 zeta / omega^3 - i (2 zeta^2 - 1) / (omega^2 omega_d). After the move the
 quasi-static part is zero and eta_n = Re(Z_n exp(lambda tau)) rings down freely.
 
-The figures (:func:`move_figures`) sample this closed form exactly, at a step of T_1 / 32
-(T_1 = 2 pi / omega_d of the lowest mode), refine the largest sample by golden-section search
-and the settling crossing by bisection, and skip every stretch of time where the decaying
-bound |e| <= |quasi-static| + sum_n |v_n Z_n| exp(-sigma_n tau) shows that it cannot matter.
-No time-stepping anywhere.
+The figures (:func:`move_figures`) sample this closed form exactly, at a step h = T_1 / 32
+(T_1 = 2 pi / omega_d of the lowest mode), and skip every stretch of time where a decaying
+upper bound of |e| (quasi-static part plus the zonotope of the modes' envelopes |v_n Z_n|
+exp(-sigma_n tau)) shows that it cannot matter. Between two samples |e| exceeds the larger by
+at most h^2 / 8 max|e''|, so every sample within that margin of a figure is refined by
+golden-section search of the closed form (the maxima; the settling crossing then by regula
+falsi). No time-stepping anywhere.
 """
 
 from __future__ import annotations
