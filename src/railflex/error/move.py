@@ -23,18 +23,20 @@ w_step = (-1 + i zeta / sqrt(1 - zeta^2)) / omega^2 and
 w_ramp = 2 zeta / omega^3 - i (2 zeta^2 - 1) / (omega^2 omega_d). After the move the
 quasi-static part is zero and eta_n = Re(Z_n exp(lambda tau)) rings down freely.
 
-The figures (:func:`move_figures`) sample this closed form exactly, at a step of T_1 / 32
-(T_1 = 2 pi / omega_d of the lowest mode), refine the largest sample by golden-section search
-and the settling crossing by bisection, and skip every stretch of time where the decaying
-bound |e| <= |quasi-static| + sum_n |v_n Z_n| exp(-sigma_n tau) shows that it cannot matter.
-No time-stepping anywhere.
+The figures (:func:`move_figures`) sample this closed form exactly, at a step h = T_1 / 32
+(T_1 = 2 pi / omega_d of the lowest mode), and skip every stretch of time where a decaying
+upper bound of |e| (quasi-static part plus the zonotope of the modes' envelopes |v_n Z_n|
+exp(-sigma_n tau)) shows that it cannot matter. Between two samples |e| exceeds the larger by
+at most h^2 / 8 max|e''|, so every sample within that margin of a figure is refined by
+golden-section search of the closed form (the maxima; the settling crossing then by regula
+falsi). No time-stepping anywhere.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Union
 
 import numpy as np
 import pinocchio as pin
@@ -63,6 +65,10 @@ _OFFSETS = np.arange(_BLOCK, dtype=float)
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 #: Golden-section steps of a maximum's refinement: the bracket 2h shrinks to 2h 0.618^20.
 _GOLDEN_STEPS = 20
+
+
+#: Rows of a batch: an index array, or ``slice(None)`` for all of them (a view).
+Rows = Union[np.ndarray, slice]  # noqa: UP007 (a runtime alias on Python 3.10)
 
 
 class NoRailError(ConfigurationError):
@@ -94,20 +100,40 @@ class MoveFigures:
     mode_residual_m: np.ndarray
 
 
-@dataclass
 class _Segment:
     """One stretch between events, for every configuration: e(tau) = qs0 + qs1 tau +
-    Re(sum_n P_n exp(lambda_n tau)), tau in [0, duration), P_n = v_n Z_n (N, 3, n)."""
+    sum_n v_n Re(Z_n exp(lambda_n tau)), tau in [0, duration).
 
-    qs0: np.ndarray  # (N, 3)
-    qs1: np.ndarray  # (N, 3)
-    phasor: np.ndarray  # (N, 3, n) complex
-    duration: float
+    Attributes:
+        qs0, qs1: Quasi-static part at tau = 0 and its slope, (N, 3) [m, m/s].
+        modes: The tool's images of the modes v_n, (N, 3, n) [m per unit eta].
+        z: Modal phasors Z_n at tau = 0, (N, n) complex.
+        phasor: P_n = v_n Z_n, (N, 3, n) complex.
+        amplitude: |v_n| |Z_n| (N, n) [m]: |v_n Re(Z_n exp(lambda_n tau))| <= it
+            exp(-sigma_n tau).
+        top: The two modes of largest amplitude per configuration, (N, 2) (both the one mode
+            when n = 1).
+    """
 
-    @property
-    def amplitude(self) -> np.ndarray:
-        """|v_n| |Z_n| (N, n) [m]: |Re(P_n exp(lambda_n tau))| <= it exp(-sigma_n tau)."""
-        return np.sqrt(np.sum(self.phasor.real**2 + self.phasor.imag**2, axis=1))
+    def __init__(
+        self, qs0: np.ndarray, qs1: np.ndarray, modes: np.ndarray, z: np.ndarray, duration: float
+    ):
+        self.qs0, self.qs1, self.modes, self.z = qs0, qs1, modes, z
+        self.duration = duration
+        self.phasor = modes * z[:, None, :]
+        self.modulus = np.abs(z)
+        self.amplitude = np.linalg.norm(modes, axis=1) * self.modulus
+        order = np.argsort(-self.amplitude, axis=1, kind="stable")
+        self.top = order[:, :2] if z.shape[1] > 1 else np.repeat(order, 2, axis=1)
+        m = np.arange(z.shape[0])
+        first, second = self.top[:, 0], self.top[:, 1]
+        self.w1 = modes[m, :, first] * self.modulus[m, first, None]  # (N, 3)
+        self.w2 = modes[m, :, second] * self.modulus[m, second, None]
+        self.rest = self.amplitude.copy()  # the other modes' amplitudes
+        self.rest[m, first] = 0.0
+        self.rest[m, second] = 0.0
+        if z.shape[1] == 1:
+            self.w2 = np.zeros_like(self.w1)
 
 
 class _Sampler:
@@ -135,11 +161,11 @@ class _Sampler:
             filled += count
         self.table = np.concatenate([powers.real, powers.imag], axis=2)
 
-    def phase(self, rows: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    def phase(self, rows: Rows, tau: np.ndarray) -> np.ndarray:
         """exp(lambda_n tau) (M, n) for tau (M,) [s]."""
         return np.exp(self.lam[rows] * tau[:, None])
 
-    def block(self, seg: _Segment, rows: np.ndarray, tau0: np.ndarray) -> np.ndarray:
+    def block(self, seg: _Segment, rows: Rows, tau0: np.ndarray) -> np.ndarray:
         """|e| at tau0 + s h, s < _BLOCK, shape (M, _BLOCK) [m]."""
         p = seg.phasor[rows] * self.phase(rows, tau0)[:, None, :]  # (M, 3, n)
         coefficients = np.concatenate([p.real, -p.imag], axis=2).transpose(0, 2, 1)
@@ -158,17 +184,35 @@ class _Sampler:
         e += seg.qs0[rows, None, :] + seg.qs1[rows, None, :] * tau[:, :, None]
         return np.sqrt(np.einsum("mki,mki->mk", e, e))
 
-    def bound(self, seg: _Segment, rows: np.ndarray, tau: np.ndarray, end: float) -> np.ndarray:
-        """Upper bound of |e| over [tau, end] (M,) [m]: the larger quasi-static end (|qs| is
-        convex along the segment) plus the phasors' envelope at tau."""
-        start = np.linalg.norm(seg.qs0[rows] + seg.qs1[rows] * tau[:, None], axis=1)
-        stop = (
-            np.linalg.norm(seg.qs0[rows] + seg.qs1[rows] * end, axis=1)
-            if math.isfinite(end)
-            else start
-        )
-        envelope = np.sum(seg.amplitude[rows] * np.exp(-self.decay[rows] * tau[:, None]), axis=1)
-        return np.maximum(start, stop) + envelope
+    def bound(self, seg: _Segment, rows: Rows, tau: np.ndarray, end: float) -> np.ndarray:
+        """Upper bound of |e| over [tau, end] (M,) [m].
+
+        Mode n contributes v_n times a number within +-r_n, r_n = |Z_n| exp(-sigma_n tau),
+        so e lies in qs + a zonotope; |.| is convex, so its maximum is at a vertex: exact over
+        the vertices of the two largest modes (and both ends of the segment, qs being affine
+        in tau), the others added by the triangle inequality. Decreasing in tau.
+        """
+        decay = self.decay[rows]
+        top = seg.top[rows]
+        fade = np.exp(-np.take_along_axis(decay, top, axis=1) * tau[:, None])  # (M, 2)
+        w1 = seg.w1[rows] * fade[:, :1]
+        w2 = seg.w2[rows] * fade[:, 1:]
+        rest = np.sum(seg.rest[rows] * np.exp(-decay * tau[:, None]), axis=1)
+        ends = [seg.qs0[rows] + seg.qs1[rows] * tau[:, None]]
+        if math.isfinite(end):
+            ends.append(seg.qs0[rows] + seg.qs1[rows] * end)
+        best = np.zeros(tau.shape[0])
+        for q in ends:
+            for a in (w1 + w2, w1 - w2):
+                best = np.maximum(best, np.linalg.norm(q + a, axis=1))
+                best = np.maximum(best, np.linalg.norm(q - a, axis=1))
+        return best + rest
+
+
+def _view(rows: np.ndarray, total: int) -> Rows:
+    """``rows`` as an index, or the whole-axis slice (a view, no copy) when it is all of
+    ``range(total)``."""
+    return slice(None) if rows.size == total else rows
 
 
 @dataclass
@@ -184,21 +228,32 @@ class _Maximum:
         return cls(np.zeros(n_conf), np.zeros(n_conf), np.full(n_conf, -1))
 
 
-def _scan(sampler: _Sampler, seg: _Segment, index: int, end: float, best: _Maximum) -> None:
+def _scan(
+    sampler: _Sampler,
+    seg: _Segment,
+    index: int,
+    end: float,
+    best: _Maximum,
+    log: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]],
+) -> None:
     """Sample |e| on [0, end) for each configuration while its bound over the rest exceeds
-    its running maximum; update ``best`` in place."""
+    its running maximum; update ``best`` in place, append (segment, rows, tau, values) of each
+    block to ``log``."""
     step = sampler.step
     active = np.arange(step.shape[0])
     start = np.zeros(step.shape[0])
+    total = step.shape[0]
     while active.size:
         tau0 = start[active]
-        live = (tau0 < end) & (sampler.bound(seg, active, tau0, end) > best.value[active])
+        rows = _view(active, total)
+        live = (tau0 < end) & (sampler.bound(seg, rows, tau0, end) > best.value[active])
         active, tau0 = active[live], tau0[live]
         if not active.size:
             break
-        values = sampler.block(seg, active, tau0)
+        values = sampler.block(seg, _view(active, total), tau0)
         tau = tau0[:, None] + step[active, None] * _OFFSETS
         values[tau >= end] = -1.0
+        log.append((index, active, tau, values))
         j = np.argmax(values, axis=1)
         top = values[np.arange(active.size), j]
         better = top > best.value[active]
@@ -209,38 +264,93 @@ def _scan(sampler: _Sampler, seg: _Segment, index: int, end: float, best: _Maxim
         start[active] = tau0 + step[active] * _BLOCK
 
 
+def _local_max(
+    sampler: _Sampler, seg: _Segment, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Golden-section search of the largest |e| on [lo, hi] (M,) per configuration of ``rows``:
+    (value [m], tau [s]), each (M,)."""
+    a = hi - _GOLDEN * (hi - lo)
+    b = lo + _GOLDEN * (hi - lo)
+    f = sampler.at(seg, rows, np.stack([a, b], axis=1))
+    fa, fb = f[:, 0], f[:, 1]
+    for _ in range(_GOLDEN_STEPS):
+        left = fa > fb  # the maximum lies in [lo, b]
+        hi = np.where(left, b, hi)
+        lo = np.where(left, lo, a)
+        a_new = np.where(left, hi - _GOLDEN * (hi - lo), b)
+        b_new = np.where(left, a, lo + _GOLDEN * (hi - lo))
+        fx = sampler.at(seg, rows, np.where(left, a_new, b_new)[:, None])[:, 0]
+        fa, fb = np.where(left, fx, fb), np.where(left, fa, fx)
+        a, b = a_new, b_new
+    return np.maximum(fa, fb), np.where(fa > fb, a, b)
+
+
 def _refine(
-    sampler: _Sampler, segments: list[_Segment], best: _Maximum, limit: float
+    sampler: _Sampler,
+    segments: list[_Segment],
+    best: _Maximum,
+    limit: float,
+    log: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]],
 ) -> np.ndarray:
-    """The maxima refined between samples: golden-section search of the closed form on
-    [tau* - h, tau* + h] within its segment around each sampled maximum tau*; never below the
-    sample."""
+    """The maxima refined between samples by golden-section search of the closed form on
+    [tau - h, tau + h] within the segment: about the best sample, then about every other local
+    maximum of the samples within the curvature margin h^2 / 8 max|e''| of the refined value
+    (between two samples |e| exceeds the larger by at most that); never below the samples."""
     out = best.value.copy()
     for k, seg in enumerate(segments):
         rows = np.flatnonzero((best.segment == k) & (best.value > 0))
-        if not rows.size:
-            continue
-        end = min(seg.duration, limit)
-        lo = np.maximum(best.tau[rows] - sampler.step[rows], 0.0)
-        hi = np.minimum(best.tau[rows] + sampler.step[rows], end)
-        a = hi - _GOLDEN * (hi - lo)
-        b = lo + _GOLDEN * (hi - lo)
-        f = sampler.at(seg, rows, np.stack([a, b], axis=1))
-        fa, fb = f[:, 0], f[:, 1]
-        for _ in range(_GOLDEN_STEPS):
-            left = fa > fb  # the maximum lies in [lo, b]
-            hi = np.where(left, b, hi)
-            lo = np.where(left, lo, a)
-            a_new = np.where(left, hi - _GOLDEN * (hi - lo), b)
-            b_new = np.where(left, a, lo + _GOLDEN * (hi - lo))
-            fx = sampler.at(seg, rows, np.where(left, a_new, b_new)[:, None])[:, 0]
-            fa, fb = np.where(left, fx, fb), np.where(left, fa, fx)
-            a, b = a_new, b_new
-        value = np.maximum(fa, fb)
-        better = value > out[rows]
-        out[rows[better]] = value[better]
-        best.tau[rows[better]] = np.where(fa > fb, a, b)[better]
+        if rows.size:
+            _improve(sampler, seg, rows, best.tau[rows], min(seg.duration, limit), out, best, k)
+    omega2 = np.abs(sampler.lam) ** 2
+    found: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for k, rows, tau, values in log:
+        seg = segments[k]
+        fade = np.exp(-sampler.decay[rows] * tau[:, :1])
+        margin = (
+            sampler.step[rows] ** 2
+            / 8.0
+            * np.sum(seg.amplitude[rows] * omega2[rows] * fade, axis=1)
+        )
+        edge = np.full((rows.size, 1), -np.inf)
+        left = np.concatenate([edge, values[:, :-1]], axis=1)
+        right = np.concatenate([values[:, 1:], edge], axis=1)
+        far = (best.segment[rows] != k)[:, None] | (
+            np.abs(tau - best.tau[rows, None]) > sampler.step[rows, None]
+        )
+        local = (values >= left) & (values >= right) & far & (values > 0)
+        local &= values >= (out[rows] - margin)[:, None]
+        r, c = np.nonzero(local)
+        if r.size:
+            found.setdefault(k, []).append((rows[r], tau[r, c]))
+    for k, pieces in found.items():
+        rows = np.concatenate([p[0] for p in pieces])
+        taus = np.concatenate([p[1] for p in pieces])
+        _improve(sampler, segments[k], rows, taus, min(segments[k].duration, limit), out, best, k)
     return out
+
+
+def _improve(
+    sampler: _Sampler,
+    seg: _Segment,
+    rows: np.ndarray,
+    tau: np.ndarray,
+    end: float,
+    out: np.ndarray,
+    best: _Maximum,
+    index: int,
+) -> None:
+    """Golden-section search about ``tau`` (rows may repeat); raise ``out`` and move ``best``
+    where it finds more."""
+    h = sampler.step[rows]
+    value, where = _local_max(
+        sampler, seg, rows, np.maximum(tau - h, 0.0), np.minimum(tau + h, end)
+    )
+    order = np.argsort(value, kind="stable")  # the largest per row is written last
+    rows, value, where = rows[order], value[order], where[order]
+    better = value > out[rows]
+    out[rows[better]] = value[better]
+    best.tau[rows[better]] = where[better]
+    best.segment[rows[better]] = index
 
 
 def _check_inputs(
@@ -380,22 +490,25 @@ def move_figures(
     times = profile.event_times_s
     segments = [
         _Segment(
-            qs0=q_accel * accel[k] + q_jerk * slope[k],
-            qs1=q_accel * slope[k],
-            phasor=tool_modes * phasors[k][:, None, :],
-            duration=float(times[k + 1] - times[k]),
+            q_accel * accel[k] + q_jerk * slope[k],
+            q_accel * slope[k],
+            tool_modes,
+            phasors[k],
+            float(times[k + 1] - times[k]),
         )
         for k in range(times.size - 1)
     ]
     peak = _Maximum.empty(n_conf)
+    log: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
     for k, seg in enumerate(segments):
-        _scan(sampler, seg, k, seg.duration, peak)
-    peak_m = _refine(sampler, segments, peak, math.inf)
+        _scan(sampler, seg, k, seg.duration, peak, log)
+    peak_m = _refine(sampler, segments, peak, math.inf, log)
     zero = np.zeros((n_conf, 3))
-    free = _Segment(zero, zero, tool_modes * phasors[-1][:, None, :], math.inf)
+    free = _Segment(zero, zero, tool_modes, phasors[-1], math.inf)
     residual = _Maximum.empty(n_conf)
-    _scan(sampler, free, 0, after_s, residual)
-    residual_m = _refine(sampler, [free], residual, after_s)
+    log = []
+    _scan(sampler, free, 0, after_s, residual, log)
+    residual_m = _refine(sampler, [free], residual, after_s, log)
     settling = _settling(sampler, free, residual_m, residual.tau, tolerance_m, after_s)
     return MoveFigures(peak_m, residual_m, settling, free.amplitude)
 
@@ -439,24 +552,56 @@ def _settling(
     top = np.minimum(tau + step, after)
     unsure = _envelope(sampler, amplitude, rows, top)[0] >= tolerance
     top[unsure] = after
-    found = np.full(rows.size, np.nan)
+    found = np.full(rows.size, np.nan)  # a time with |e| >= tol
+    after_hit = np.full(rows.size, np.nan)  # a later one, one sample on, with |e| < tol
+    omega2 = np.abs(sampler.lam) ** 2
     active = np.arange(rows.size)
     while active.size:
         r = rows[active]
         low = top[active] - step[active] * (_BLOCK - 1)
-        values = sampler.block(free, r, np.maximum(low, 0.0))
-        tau_s = np.maximum(low, 0.0)[:, None] + step[active, None] * _OFFSETS
+        start = np.maximum(low, 0.0)
+        values = sampler.block(free, r, start)
+        tau_s = start[:, None] + step[active, None] * _OFFSETS
         values[tau_s > top[active, None]] = -1.0
-        hit = values >= tolerance
-        any_hit = hit.any(axis=1)
-        last = _BLOCK - 1 - np.argmax(hit[:, ::-1], axis=1)
-        found[active[any_hit]] = tau_s[any_hit, last[any_hit]]
-        exhausted = ~any_hit & (low <= 0.0)
-        found[active[exhausted]] = res_tau[r[exhausted]]  # only the refined maximum reached it
+        # between two samples |e| exceeds the larger by at most h^2 / 8 max |e''|
+        curvature = np.sum(
+            free.amplitude[r] * omega2[r] * np.exp(-sampler.decay[r] * start[:, None]), axis=1
+        )
+        near = tolerance - step[active] ** 2 / 8.0 * curvature
+        done = np.zeros(active.size, dtype=bool)
+        while True:
+            candidate = (values >= near[:, None]) & ~done[:, None]
+            has = np.flatnonzero(candidate.any(axis=1))
+            if not has.size:
+                break
+            last = _BLOCK - 1 - np.argmax(candidate[has, ::-1], axis=1)
+            tau_c, v_c = tau_s[has, last], values[has, last]
+            sure = v_c >= tolerance
+            peak, where = v_c, tau_c.copy()
+            unsure = np.flatnonzero(~sure)
+            if unsure.size:  # the largest |e| about it decides
+                h = step[active[has[unsure]]]
+                peak[unsure], where[unsure] = _local_max(
+                    sampler,
+                    free,
+                    r[has[unsure]],
+                    np.maximum(tau_c[unsure] - h, 0.0),
+                    tau_c[unsure] + h,
+                )
+            hit = peak >= tolerance
+            rows_hit = has[hit]
+            found[active[rows_hit]] = where[hit]
+            after_hit[active[rows_hit]] = tau_c[hit] + step[active[rows_hit]]
+            done[rows_hit] = True
+            values[has[~hit], last[~hit]] = -1.0  # not reaching the tolerance: drop it
+        exhausted = ~done & (low <= 0.0)
+        # only the refined maximum reached it
+        found[active[exhausted]] = res_tau[r[exhausted]]
+        after_hit[active[exhausted]] = res_tau[r[exhausted]] + step[active[exhausted]]
         top[active] = low - step[active]
-        active = active[~any_hit & ~exhausted]
+        active = active[~done & ~exhausted]
     lo = found
-    hi = found + step
+    hi = after_hit
     f_lo = sampler.at(free, rows, lo[:, None])[:, 0] - tolerance
     f_hi = sampler.at(free, rows, hi[:, None])[:, 0] - tolerance
     for _ in range(12):  # Illinois regula falsi on |e| - tol: f_lo >= 0 > f_hi
