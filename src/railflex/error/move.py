@@ -365,10 +365,7 @@ def move_figures(
     zeta = np.asarray(zeta, dtype=float)
     forcing = np.asarray(forcing, dtype=float)
     tool_modes = np.asarray(tool_modes, dtype=float)
-    _check_inputs(omega, zeta, forcing, tool_modes)
-    for name, value in (("tolerance_m", tolerance_m), ("after_s", after_s)):
-        if not (math.isfinite(value) and value > 0):
-            raise MoveInputError(f"{name} = {value!r} must be finite and > 0")
+    check_move_inputs(omega, zeta, forcing, tool_modes, tolerance_m, after_s)
     n_conf = omega.shape[0]
     omega_d = omega * np.sqrt(1.0 - zeta**2)
     step = 2.0 * np.pi / omega_d.min(axis=1) / SAMPLES_PER_PERIOD
@@ -400,10 +397,46 @@ def move_figures(
     return MoveFigures(peak_m, residual_m, settling, free.amplitude)
 
 
+def check_move_inputs(
+    omega: np.ndarray,
+    zeta: np.ndarray,
+    forcing: np.ndarray,
+    tool_modes: np.ndarray,
+    tolerance_m: float,
+    after_s: float,
+) -> None:
+    """The checks of :func:`move_figures` (float arrays already), shared with
+    :func:`railflex.error.move_bounds.move_bounds`.
+
+    Raises:
+        MoveInputError: As :func:`move_figures`.
+    """
+    _check_inputs(omega, zeta, forcing, tool_modes)
+    for name, value in (("tolerance_m", tolerance_m), ("after_s", after_s)):
+        if not (math.isfinite(value) and value > 0):
+            raise MoveInputError(f"{name} = {value!r} must be finite and > 0")
+
+
+def envelope(
+    amplitude: np.ndarray, decay: np.ndarray, tau: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """B(tau) = sum_n A_n exp(-sigma_n tau) and dB/dtau, (M,) each [m, m/s], for amplitudes
+    A_n = |v_n Z_n| (M, n) [m], decay rates sigma_n (M, n) [1/s] and times tau (M,) [s]."""
+    terms = amplitude * np.exp(-decay * tau[:, None])
+    return terms.sum(axis=1), -(terms * decay).sum(axis=1)
+
+
+def envelope_newton_step(value: np.ndarray, slope: np.ndarray, tolerance: float) -> np.ndarray:
+    """Newton's step [s] on ln B - ln tol from B = ``value`` [m], dB/dtau = ``slope`` [m/s]
+    (0 where the slope is not negative). ln B is convex (a sum of exponentials), so from the
+    left of the crossing the steps never overshoot it."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(slope < 0, -np.log(value / tolerance) * value / slope, 0.0)
+
+
 def _envelope(sampler: _Sampler, amplitude: np.ndarray, rows: np.ndarray, tau: np.ndarray):
     """B(tau) = sum_n |v_n Z_n| exp(-sigma_n tau) and dB/dtau, (M,) each."""
-    terms = amplitude[rows] * np.exp(-sampler.decay[rows] * tau[:, None])
-    return terms.sum(axis=1), -(terms * sampler.decay[rows]).sum(axis=1)
+    return envelope(amplitude[rows], sampler.decay[rows], tau)
 
 
 def _settling(
@@ -431,8 +464,7 @@ def _settling(
     tau = np.zeros(rows.size)
     for _ in range(30):  # Newton on g = ln B - ln tol from the left: monotone, no overshoot
         value, slope = _envelope(sampler, amplitude, rows, tau)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            move = np.where(slope < 0, -np.log(value / tolerance) * value / slope, 0.0)
+        move = envelope_newton_step(value, slope, tolerance)
         tau = np.minimum(tau + np.maximum(move, 0.0), after)
         if np.all(move <= 1e-3 * step):
             break
