@@ -301,6 +301,12 @@ def _segment_kinematics(profile: MoveProfile) -> tuple[np.ndarray, np.ndarray]:
     return accel, slope
 
 
+def segment_kinematics(profile: MoveProfile) -> tuple[np.ndarray, np.ndarray]:
+    """Acceleration A_k just after each event [m/s^2] and its slope J_k on the segment that
+    follows [m/s^3], (K,) each (the quasi-static part's coefficients)."""
+    return _segment_kinematics(profile)
+
+
 def modal_response(
     omega_rad_s: np.ndarray,
     zeta: np.ndarray,
