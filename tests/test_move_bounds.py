@@ -53,10 +53,26 @@ def arm_modal():
     )
 
 
+def sawtooth() -> MoveProfile:
+    """Steps and ramps at the same events (neither a trapezoid nor an S-curve has both):
+    the acceleration jumps to 8 and ramps to 0 in 0.05 s, coasts, then -8 back to 0."""
+    return MoveProfile(
+        event_times_s=np.array([0.0, 0.05, 0.2, 0.25]),
+        steps_m_s2=np.array([8.0, 0.0, -8.0, 0.0]),
+        ramps_m_s3=np.array([-160.0, 160.0, 160.0, -160.0]),
+        move_time_s=0.25,
+        kind="sawtooth",
+        distance_m=0.04,
+        vmax_m_s=0.2,
+        amax_m_s2=8.0,
+    )
+
+
 def profiles() -> dict[str, MoveProfile]:
     trap, scv = trapezoid(0.2, 1.0, 8.0), scurve(0.2, 1.0, 8.0, 300.0)
     omega = 2 * np.pi * 60.0
     return {
+        "sawtooth": sawtooth(),
         "trapezoid": trap,
         "triangle": trapezoid(0.02, 1.0, 8.0),
         "scurve": scv,
@@ -160,8 +176,8 @@ def integrate_mode(omega, zeta, forcing, profile: MoveProfile):
 
 @pytest.mark.parametrize(
     "profile",
-    [trapezoid(0.2, 1.0, 8.0), scurve(0.3, 1.0, 6.0, 200.0)],
-    ids=["trapezoid", "scurve"],
+    [trapezoid(0.2, 1.0, 8.0), scurve(0.3, 1.0, 6.0, 200.0), sawtooth()],
+    ids=["trapezoid", "scurve", "sawtooth"],
 )
 @pytest.mark.parametrize("zeta", [0.01, 0.05])
 def test_one_damped_mode_residual_and_settling_against_solve_ivp(profile, zeta):
