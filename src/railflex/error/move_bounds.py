@@ -38,7 +38,7 @@ from railflex.methods.profile import MoveProfile
 #: Exponents are clipped from below here, before exp: numpy's exp is some 100 times slower
 #: where it underflows, and exp(-600) of an amplitude is already nothing (and more, so safe).
 _EXP_FLOOR = -600.0
-#: Rows per chunk: the working arrays stay in the cache (about 3 times faster at 20,000).
+#: Rows per chunk: the working arrays stay in the cache (faster than one 20,000-row pass).
 _CHUNK = 2048
 #: Newton iterations of the settling bound at most (it converges in a few).
 _NEWTON_STEPS = 60
@@ -124,7 +124,7 @@ def _bounds(
     speed = np.sqrt(np.einsum("nik,nik->nk", tool_modes, tool_modes))  # |v_n| (N, n)
     peak = _peak_bound(omega, zeta, forcing, tool_modes, profile, moduli[:-1], speed)
     amplitude = speed * moduli[-1]
-    residual = amplitude.sum(axis=1)
+    residual = np.einsum("nk->n", amplitude)
     settling = _settling_bound(amplitude, zeta * omega, residual, tolerance, after)
     return MoveBounds(peak, residual, settling, amplitude)
 
@@ -194,8 +194,10 @@ def _peak_bound(
     q_jerk = np.einsum("nik,nk->ni", tool_modes, 2.0 * zeta * forcing / omega**3)
     start = accel[:, None, None] * q_accel + slope[:, None, None] * q_jerk  # (K-1, N, 3)
     stop = start + (slope * duration)[:, None, None] * q_accel
-    quasi = np.sqrt(np.maximum(np.sum(start**2, axis=2), np.sum(stop**2, axis=2)))
-    ring = np.sum(moduli * speed, axis=2)  # (K-1, N)
+    quasi = np.sqrt(
+        np.maximum(np.einsum("kni,kni->kn", start, start), np.einsum("kni,kni->kn", stop, stop))
+    )
+    ring = np.einsum("knm,nm->kn", moduli, speed)  # (K-1, N)
     return np.max(quasi + ring, axis=0)
 
 
@@ -260,4 +262,4 @@ def _envelope(
     :func:`railflex.error.move.envelope` but with the exponents clipped at ``_EXP_FLOOR``
     (never below the exact value)."""
     terms = amplitude * np.exp(np.maximum(-decay * tau[:, None], _EXP_FLOOR))
-    return terms.sum(axis=1), -(terms * decay).sum(axis=1)
+    return np.einsum("mn->m", terms), -np.einsum("mn,mn->m", terms, decay)
