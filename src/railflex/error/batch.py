@@ -63,6 +63,7 @@ from railflex.methods import (
 
 if TYPE_CHECKING:
     from railflex.compliance.elastic_model import ElasticModel
+    from railflex.robot import Robot
 
 #: Columns of :func:`evaluate_batch`, in order (all float64 except ``dominant_element``, int).
 BATCH_COLUMNS = (
@@ -220,16 +221,7 @@ def evaluate_batch(
     if convention not in ("local", "world"):
         raise RailflexError(f"unknown crba convention {convention!r}; choose local or world")
     chosen = effective_kernel(elastic, kernel)  # checks the name; numpy may fall back to loop
-    robot = elastic.robot
-    x = np.asarray(positions, dtype=float)
-    if x.ndim != 2 or x.shape[1] != robot.nv:
-        raise ConfigurationError(
-            f"expected joint positions of shape (N, {robot.nv}) "
-            f"({', '.join(robot.joint_names)}), got {x.shape}"
-        )
-    if not np.all(np.isfinite(x)):
-        bad = int(np.flatnonzero(~np.all(np.isfinite(x), axis=1))[0])
-        raise ConfigurationError(f"joint positions must be finite; row {bad}: {x[bad].tolist()}")
+    x = check_positions(elastic.robot, positions)
     load = np.zeros(3) if load_n is None else check_load(load_n)
     k = batch_context(elastic)
     if chosen == "numpy":
@@ -248,6 +240,24 @@ def evaluate_batch(
     if len(parts) == 1:
         return parts[0]
     return {name: np.concatenate([p[name] for p in parts]) for name in BATCH_COLUMNS}
+
+
+def check_positions(robot: Robot, positions: np.ndarray) -> np.ndarray:
+    """``positions`` as a float array (N, nv) [rad or m], checked.
+
+    Raises:
+        ConfigurationError: Not of shape (N, nv), or not finite (naming the first bad row).
+    """
+    x = np.asarray(positions, dtype=float)
+    if x.ndim != 2 or x.shape[1] != robot.nv:
+        raise ConfigurationError(
+            f"expected joint positions of shape (N, {robot.nv}) "
+            f"({', '.join(robot.joint_names)}), got {x.shape}"
+        )
+    if not np.all(np.isfinite(x)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(x), axis=1))[0])
+        raise ConfigurationError(f"joint positions must be finite; row {bad}: {x[bad].tolist()}")
+    return x
 
 
 def effective_kernel(elastic: ElasticModel, kernel: str = "numpy") -> str:

@@ -22,8 +22,53 @@ if TYPE_CHECKING:
 _LOCAL = threading.local()
 
 
+class ElasticEvaluator:
+    """What the map's physics evaluators share (a base of frozen dataclasses with the fields
+    ``robot``, ``spec`` and ``kernel`` and a ``_cache_key`` set in ``__post_init__``): pickled
+    without the cache key, and the robot's elastic model built once per process and thread."""
+
+    robot: RobotSource
+    spec: ComplianceSpec
+    kernel: str
+    _cache_key: tuple[Any, ...]
+    __dataclass_fields__: ClassVar[dict[str, Any]]
+
+    def __post_init__(self) -> None:
+        """A robot given as a name or path becomes a :class:`RobotSource`; checks the kernel."""
+        if isinstance(self.robot, str):
+            object.__setattr__(self, "robot", RobotSource(self.robot))
+        if self.kernel not in KERNELS:
+            raise RailflexError(f"unknown kernel {self.kernel!r}; choose {' or '.join(KERNELS)}")
+        object.__setattr__(self, "_cache_key", (self.robot, self.spec))
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "_cache_key"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for key, value in state.items():
+            object.__setattr__(self, key, value)
+        self.__post_init__()
+
+    def elastic_model(self) -> ElasticModel:
+        """The robot and its elastic model, built once per process and thread."""
+        cache: dict[Any, ElasticModel] | None = getattr(_LOCAL, "models", None)
+        if cache is None:
+            cache = _LOCAL.models = {}
+        elastic = cache.get(self._cache_key)
+        if elastic is None:
+            from railflex.compliance.elastic_model import ElasticModel
+
+            elastic = cache[self._cache_key] = ElasticModel(self.robot.load(), self.spec)
+        return elastic
+
+    def kernel_in_use(self) -> str:
+        """The kernel that runs: ``kernel``, or ``loop`` where the numpy kernel does not cover
+        the model (:func:`railflex.error.batch.effective_kernel`)."""
+        return effective_kernel(self.elastic_model(), self.kernel)
+
+
 @dataclass(frozen=True)
-class PhysicsEvaluator:
+class PhysicsEvaluator(ElasticEvaluator):
     """Chunk evaluator of :func:`railflex.run_map`: :func:`railflex.evaluate_batch` per chunk.
 
     Picklable: it holds the robot's source and the :class:`ComplianceSpec`; each process and
@@ -56,39 +101,10 @@ class PhysicsEvaluator:
     _cache_key: tuple[Any, ...] = field(init=False, repr=False, compare=False, default=())
 
     def __post_init__(self) -> None:
-        if isinstance(self.robot, str):
-            object.__setattr__(self, "robot", RobotSource(self.robot))
+        super().__post_init__()
         check_method(self.method)
         if self.load_n is not None:
             check_load(self.load_n, "the map's tool load (load_n)")
-        if self.kernel not in KERNELS:
-            raise RailflexError(f"unknown kernel {self.kernel!r}; choose {' or '.join(KERNELS)}")
-        object.__setattr__(self, "_cache_key", (self.robot, self.spec))
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "_cache_key"}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        for key, value in state.items():
-            object.__setattr__(self, key, value)
-        self.__post_init__()
-
-    def elastic_model(self) -> ElasticModel:
-        """The robot and its elastic model, built once per process and thread."""
-        cache: dict[Any, ElasticModel] | None = getattr(_LOCAL, "models", None)
-        if cache is None:
-            cache = _LOCAL.models = {}
-        elastic = cache.get(self._cache_key)
-        if elastic is None:
-            from railflex.compliance.elastic_model import ElasticModel
-
-            elastic = cache[self._cache_key] = ElasticModel(self.robot.load(), self.spec)
-        return elastic
-
-    def kernel_in_use(self) -> str:
-        """The kernel that runs: ``kernel``, or ``loop`` where the numpy kernel does not cover
-        the model (:func:`railflex.error.batch.effective_kernel`)."""
-        return effective_kernel(self.elastic_model(), self.kernel)
 
     def columns(self) -> list[tuple[str, pa.DataType]]:
         out = [(name, pa.float64()) for name in BATCH_COLUMNS[:-1]]
