@@ -8,19 +8,31 @@ is M_ts), ``scipy.linalg.eigh(K, M_tt)`` and ``pin.computeFrameJacobian``; the f
 
 from __future__ import annotations
 
+import json
+import pickle
+from dataclasses import replace
 from functools import cache
 
 import numpy as np
 import pinocchio as pin
+import pyarrow.parquet as pq
 import pytest
 import scipy.linalg
 
 from railflex import analyze
 from railflex.compliance import ElasticModel, default_spec
-from railflex.errormap import JointSpace, SobolSampler
-from railflex.errormap.move import batch_damping_ratios, move_modal_data, rail_axis
-from railflex.exceptions import ConfigurationError
+from railflex.errormap import JointSpace, RobotSource, SobolSampler, run_map
+from railflex.errormap.move import (
+    MOVE_COLUMNS,
+    MoveEvaluator,
+    batch_damping_ratios,
+    move_modal_data,
+    rail_axis,
+)
+from railflex.errormap.store import parts_dir
+from railflex.exceptions import ConfigurationError, OutputError
 from railflex.methods.damping import Damping, DampingError
+from railflex.methods.profile import parse_move
 from railflex.robot import load_robot
 
 
@@ -121,3 +133,151 @@ def test_batch_damping_ratios():
     )
     with pytest.raises(DampingError, match=r"configuration 1: mode 1 "):
         batch_damping_ratios(Damping.rayleigh(3.0, 0.0), omega)  # zeta = 1.5 at omega = 1
+
+
+# --- the map: evaluator, baseline, resume, Dask ------------------------------------------
+
+
+@cache
+def evaluator() -> MoveEvaluator:
+    """The benchmark's evaluator: the modal compliance, the move 0.5 m, 1 m/s, 5 m/s^2."""
+    from baselines import move_evaluator
+
+    return move_evaluator(RobotSource("rail_arm"))
+
+
+def test_evaluator_columns_pickle_and_fingerprint():
+    ev = evaluator()
+    assert [n for n, _ in ev.columns()] == list(MOVE_COLUMNS)
+    again = pickle.loads(pickle.dumps(ev))
+    assert again.fingerprint() == ev.fingerprint()
+    json.dumps(ev.fingerprint())  # JSON-able: the resume key
+    other = replace(ev, profile=parse_move("0.5,1,4"))
+    assert other.fingerprint() != ev.fingerprint()
+    x = positions(7)
+    np.testing.assert_array_equal(
+        np.column_stack(list(again(x).values())), np.column_stack(list(ev(x).values()))
+    )
+
+
+@cache
+def baseline_and_map(seed: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """(map columns, plain-loop figures (N, 3)) at 60 Sobol configurations."""
+    from baselines import move_baseline
+
+    x = positions(60, seed=seed)
+    return evaluator()(x), move_baseline(RobotSource("rail_arm"), x)
+
+
+@pytest.mark.parametrize(
+    "c, name",
+    [
+        (0, "move_peak_error_m"),
+        (1, "move_residual_m"),
+        pytest.param(
+            2,
+            "move_settling_s",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="move_figures' settling search: on row 18 inputs that differ by 1e-12 "
+                "give 0.0494467 s against 0.0494522 s (the crossing of |e| sampled at 0.5 us "
+                "is at 0.049452 s); reported to the move helper",
+            ),
+        ),
+    ],
+)
+def test_plain_loop_baseline_computes_the_map_s_numbers(c, name):
+    """scripts/baselines.py move_loop (pin.crba, scipy eigh, move_figures with N = 1 per
+    configuration) against the map's batched path: 1e-9 relative."""
+    got, ref = baseline_and_map(17)
+    assert np.all(got["move_peak_error_m"] > 0)
+    np.testing.assert_allclose(got[name], ref[:, c], rtol=1e-9, atol=0, equal_nan=True)
+
+
+def test_resume_and_refusal_of_other_move_parameters(tmp_path):
+    space = JointSpace.from_robot(elastic().robot)
+    sampler = SobolSampler(space, 400, seed=2)
+    out = tmp_path / "m.parquet"
+
+    def kill(index):
+        if index == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_map(sampler, evaluator(), out, chunk_size=100, workers=1, on_chunk=kill)
+    assert parts_dir(out).is_dir() and not out.exists()
+    for other in (
+        replace(evaluator(), profile=parse_move("0.5,1,4")),
+        replace(evaluator(), damping=Damping.modal(0.03)),
+        replace(evaluator(), tolerance_m=5e-6),
+        replace(evaluator(), after_s=0.5),
+        replace(evaluator(), shaper="zv"),
+    ):
+        with pytest.raises(OutputError, match=r"other arguments \(different: evaluator"):
+            run_map(sampler, other, out, chunk_size=100, workers=1)
+    summary = run_map(sampler, evaluator(), out, chunk_size=100, workers=1)
+    assert summary.rows_resumed == 200 and summary.rows_evaluated == 200
+    fresh = tmp_path / "fresh.parquet"
+    run_map(sampler, evaluator(), fresh, chunk_size=100, workers=2, parallel="threads")
+    assert pq.read_table(out).equals(pq.read_table(fresh))
+
+
+def test_dask_backend_gives_the_same_rows(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    space = JointSpace.from_robot(elastic().robot)
+    sampler = SobolSampler(space, 300, seed=4)
+    run_map(sampler, evaluator(), tmp_path / "local.parquet", chunk_size=100, workers=1)
+    with (
+        distributed.LocalCluster(
+            n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        run_map(sampler, evaluator(), tmp_path / "dask.parquet", chunk_size=100, dask=client)
+    assert pq.read_table(tmp_path / "dask.parquet").equals(
+        pq.read_table(tmp_path / "local.parquet")
+    )
+
+
+@pytest.mark.parametrize(
+    "shaper, tolerance_m, after_s",
+    [("none", 10e-6, 0.5), ("zvd", 10e-6, 0.5), ("none", 1e-6, 0.03)],
+)
+def test_map_rows_equal_rail_move(tmp_path, shaper, tolerance_m, after_s):
+    """Rows of a move map (numpy kernel, batched) equal :func:`railflex.error.move.rail_move`
+    at the same configurations (Pinocchio per configuration), 1e-9 relative; with a shaper,
+    rail_move gets the shaper designed from that configuration's own lowest two modes."""
+    from railflex.error.move import rail_move
+    from railflex.methods.shaper import design_shaper
+
+    ev = replace(
+        evaluator(), shaper=shaper, shaper_modes=2, tolerance_m=tolerance_m, after_s=after_s
+    )
+    space = JointSpace.from_robot(elastic().robot)
+    sampler = SobolSampler(space, 12, seed=9)
+    out = tmp_path / "m.parquet"
+    run_map(sampler, ev, out, chunk_size=5, workers=1)
+    table = pq.read_table(out)
+    model = ev.elastic_model()
+    settling = []
+    for i in range(table.num_rows):
+        x = np.array([table[name][i].as_py() for name in space.names])
+        ref = rail_move(model, x, ev.profile, ev.damping, tolerance_m, after_s)
+        if shaper != "none":  # designed from rail_move's own frequencies and damping
+            design = design_shaper(shaper, ref.omega_rad_s[:2], ref.damping_ratio[:2])
+            ref = rail_move(model, x, ev.profile, ev.damping, tolerance_m, after_s, shaper=design)
+        for name, value in (
+            ("move_peak_error_m", ref.peak_error_m),
+            ("move_residual_m", ref.residual_error_m),
+            ("move_settling_s", ref.settling_time_s),
+            ("omega_min_rad_s", ref.omega_rad_s[0]),
+        ):
+            got = table[name][i].as_py()
+            np.testing.assert_allclose(got, value, rtol=1e-9, equal_nan=True, err_msg=name)
+        settling.append(table["move_settling_s"][i].as_py())
+    # the cases cover settled at once (0), settling (> 0) and not within after_s (null/NaN)
+    values = np.array(settling, dtype=float)
+    if after_s < 0.1:
+        assert np.isnan(values).any()
+    elif shaper == "none":
+        assert (values == 0).any() and (values > 0).any()

@@ -152,9 +152,12 @@ def _to_builtin(obj: Any) -> Any:
 
 
 def add_compliance_arguments(
-    parser: argparse.ArgumentParser, default_method: str = "modal"
+    parser: argparse.ArgumentParser,
+    default_method: str = "modal",
+    extra_methods: tuple[str, ...] = (),
 ) -> None:
-    """--compliance, --method, --radius, --initial-tip, --initial-angle."""
+    """--compliance, --method (METHODS and ``extra_methods``), --radius, --initial-tip,
+    --initial-angle."""
     parser.add_argument(
         "--compliance",
         metavar="paper|physical|vjm|auto|FILE.toml",
@@ -180,10 +183,12 @@ def add_compliance_arguments(
     )
     parser.add_argument(
         "--method",
-        choices=METHODS,
+        choices=(*METHODS, *extra_methods),
         default=default_method,
-        help=f"paper (eqs. 12-16 literally), modal (M(q) eigenproblem) or static "
-        f"(gravity and --load); default {default_method}",
+        help="paper (eqs. 12-16 literally), modal (M(q) eigenproblem) or static "
+        "(gravity and --load)"
+        + "".join(f", {m}" for m in extra_methods)
+        + f"; default {default_method}",
     )
     parser.add_argument(
         "--inertia",

@@ -4,6 +4,10 @@ Writes one row per configuration to Parquet (or CSV for small maps): the joint p
 then the tool position and its elastic error (columns in :mod:`railflex.errormap`), and
 prints the largest, mean and 99th-percentile error norm in micrometres and the worst
 configuration. A run that is interrupted resumes when started again with the same arguments.
+
+``--method move --move DIST,VMAX,AMAX[,JERK]`` maps the rail move instead (issue 12): per
+configuration the peak tool error during the move, the residual error after it and the settling
+time, in closed form (:mod:`railflex.errormap.move`); the summary is about the residual.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from railflex.cli.analyze import parse_damping
 from railflex.cli.common import (
     add_compliance_arguments,
     add_json_argument,
@@ -25,6 +30,7 @@ from railflex.cli.common import (
     robot_from_args,
     robot_source_from_args,
 )
+from railflex.error.move import DEFAULT_AFTER_S, DEFAULT_MOVE_ZETA, DEFAULT_TOLERANCE_M
 from railflex.errormap import (
     DEFAULT_CHUNK_SIZE,
     ChunkEvaluator,
@@ -38,9 +44,19 @@ from railflex.errormap import (
     plot_error_map,
     run_map,
 )
+from railflex.errormap.move import (
+    MOVE_ERROR_COLUMN,
+    MoveEvaluator,
+    move_summary,
+    rail_axis,
+)
 from railflex.errormap.sampling import parse_grid_axis, parse_hold
 from railflex.errormap.store import check_output_path, parts_dir
+from railflex.errormap.summary import ERROR_COLUMN
 from railflex.exceptions import ConfigurationError, RailflexError
+from railflex.methods.damping import Damping
+from railflex.methods.profile import ProfileError, parse_move
+from railflex.methods.shaper import SHAPERS
 from railflex.robot import Robot
 
 
@@ -51,8 +67,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description=__doc__.splitlines()[0] if __doc__ else None,
     )
     add_robot_arguments(parser)
-    add_compliance_arguments(parser)
+    add_compliance_arguments(parser, extra_methods=("move",))
     add_load_argument(parser)
+    _add_move_arguments(parser)
     which = parser.add_mutually_exclusive_group(required=True)
     which.add_argument(
         "--grid",
@@ -135,9 +152,115 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(run=run)
 
 
+def _add_move_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("rail move (--method move)")
+    group.add_argument(
+        "--move",
+        metavar="DIST,VMAX,AMAX[,JERK]",
+        help="the rail move: distance [m], top speed [m/s], acceleration [m/s^2] and, for an "
+        "S-curve, jerk [m/s^3]",
+    )
+    group.add_argument(
+        "--damping",
+        metavar="ZETA[,ZETA2,...]",
+        help=f"modal damping ratios in [0, 1): one for every mode or one per mode (default "
+        f"{DEFAULT_MOVE_ZETA})",
+    )
+    group.add_argument(
+        "--rayleigh",
+        metavar="ALPHA,BETA",
+        help="Rayleigh damping D = alpha M + beta K, alpha [1/s], beta [s]; instead of --damping",
+    )
+    group.add_argument(
+        "--shaper",
+        choices=SHAPERS,
+        default="none",
+        help="input shaper, designed per configuration from its own frequencies and damping "
+        "(default none)",
+    )
+    group.add_argument(
+        "--shaper-modes",
+        type=int,
+        default=1,
+        metavar="N",
+        help="design the shaper for the lowest N modes, their shapers convolved (default 1)",
+    )
+    group.add_argument(
+        "--tolerance",
+        type=float,
+        default=DEFAULT_TOLERANCE_M,
+        metavar="M",
+        help=f"settling tolerance on the tool error [m] (default {DEFAULT_TOLERANCE_M:g})",
+    )
+    group.add_argument(
+        "--after",
+        type=float,
+        default=DEFAULT_AFTER_S,
+        metavar="S",
+        help="how long after the move's end the residual and settling are looked for [s] "
+        f"(default {DEFAULT_AFTER_S:g})",
+    )
+
+
+#: Options that only --method move takes, with their defaults.
+_MOVE_ONLY = {
+    "move": None,
+    "damping": None,
+    "rayleigh": None,
+    "shaper": "none",
+    "shaper_modes": 1,
+    "tolerance": DEFAULT_TOLERANCE_M,
+    "after": DEFAULT_AFTER_S,
+}
+
+
+def _check_move_options(args: argparse.Namespace) -> None:
+    """--method move needs --move; the move's options need --method move."""
+    if args.method == "move":
+        if args.move is None:
+            raise RailflexError(
+                "--method move needs the move: --move DIST,VMAX,AMAX[,JERK] [m, m/s, m/s^2, m/s^3]"
+            )
+        return
+    given = [k for k, default in _MOVE_ONLY.items() if getattr(args, k) != default]
+    if given:
+        names = ", ".join("--" + k.replace("_", "-") for k in given)
+        raise RailflexError(f"{names}: only for the rail move; add --method move")
+
+
+def _make_move_evaluator(args: argparse.Namespace, robot: Robot) -> MoveEvaluator:
+    """The rail-move evaluator of ``--move`` and its options (the compliance defaults of
+    the modal method)."""
+    try:
+        profile = parse_move(args.move)
+    except ProfileError as exc:
+        raise ProfileError(
+            f"--{exc}; --move takes DIST,VMAX,AMAX[,JERK] [m, m/s, m/s^2, m/s^3], each finite "
+            "and > 0"
+        ) from None
+    elastic = elastic_from_args(argparse.Namespace(**{**vars(args), "method": "modal"}), robot)
+    rail_axis(elastic)  # no rail: say so before any work
+    damping = parse_damping(args.damping, args.rayleigh) or Damping.modal(DEFAULT_MOVE_ZETA)
+    return MoveEvaluator(
+        robot=robot_source_from_args(args, robot),
+        spec=elastic.spec,
+        profile=profile,
+        damping=damping,
+        shaper=args.shaper,
+        shaper_modes=args.shaper_modes,
+        tolerance_m=args.tolerance,
+        after_s=args.after,
+        kernel=args.kernel,
+    )
+
+
 def _make_evaluator(args: argparse.Namespace, robot: Robot) -> ChunkEvaluator:
     """The picklable physics evaluator of ``--compliance``, ``--method``, ``--load`` and
     ``--kernel`` (each worker loads the robot once)."""
+    if args.method == "move":
+        if args.load is not None:
+            raise RailflexError("--load applies to --method static only")
+        return _make_move_evaluator(args, robot)
     elastic = elastic_from_args(args, robot)
     given = parse_load(args.load, args.method)
     load = None if given is None else tuple(float(v) for v in given)
@@ -189,12 +312,17 @@ def run(args: argparse.Namespace) -> int:
         check_output_path(args.plot, {".png": "png"})
     if args.workers is not None and args.workers < 1:
         raise ConfigurationError(f"--workers {args.workers} must be >= 1")
+    _check_move_options(args)
     robot = robot_from_args(args)
     space = JointSpace.from_robot(robot)
     sampler = make_sampler(args, space)
     axes = _plot_axes(args) if args.plot else None
     evaluator = _make_evaluator(args, robot)
-    kernel = evaluator.kernel_in_use() if isinstance(evaluator, PhysicsEvaluator) else None
+    kernel = (
+        evaluator.kernel_in_use()
+        if isinstance(evaluator, (PhysicsEvaluator, MoveEvaluator))
+        else None
+    )
     run_options: dict[str, Any] = {
         "robot": str(args.robot),
         "rail": args.rail,
@@ -204,6 +332,16 @@ def run(args: argparse.Namespace) -> int:
         "compliance": args.compliance,
         "compliance_sha256": _file_digest(args.compliance),
     }
+    if isinstance(evaluator, MoveEvaluator):
+        run_options.update(
+            move=args.move,
+            damping=evaluator.damping.to_dict(),
+            shaper=args.shaper,
+            shaper_modes=args.shaper_modes,
+            tolerance_m=args.tolerance,
+            after_s=args.after,
+        )
+    error_column = MOVE_ERROR_COLUMN if args.method == "move" else ERROR_COLUMN
     try:
         summary = run_map(
             sampler,
@@ -217,6 +355,7 @@ def run(args: argparse.Namespace) -> int:
             parallel=args.parallel,
             key=run_options,
             metadata={"railflex.run": run_options},
+            error_column=error_column,
         )
     except KeyboardInterrupt:
         print(
@@ -227,17 +366,31 @@ def run(args: argparse.Namespace) -> int:
         raise
     if args.plot:
         assert axes is not None
-        plot_error_map(
-            args.out, args.plot, axes=axes, title=f"{robot.name}: elastic error ({args.method})"
+        title = (
+            f"{robot.name}: residual error of the rail move {args.move}"
+            if args.method == "move"
+            else f"{robot.name}: elastic error ({args.method})"
         )
+        plot_error_map(args.out, args.plot, axes=axes, title=title, error_column=error_column)
     if args.json:
         payload = summary.to_dict()
         payload.update(robot=robot.name, tool_frame=robot.tool_frame, plot=args.plot)
         if kernel is not None:
             payload["kernel"] = kernel
+        if isinstance(evaluator, MoveEvaluator):
+            payload.update(move_summary(args.out))
+            payload.update(
+                error_column=error_column,
+                move_time_s=evaluator.profile.move_time_s,
+                damping=evaluator.damping.to_dict(),
+                shaper=evaluator.shaper,
+                tolerance_m=evaluator.tolerance_m,
+            )
         emit_json(payload)
         return 0
     _print_summary(summary, space, robot, args)
+    if isinstance(evaluator, MoveEvaluator):
+        _print_move_summary(move_summary(args.out), evaluator)
     if kernel is not None and kernel != args.kernel:
         print(
             f"note: the {args.kernel} kernel does not cover this model (beam elements, or "
@@ -245,6 +398,20 @@ def run(args: argparse.Namespace) -> int:
             f"{kernel} kernel ran (Pinocchio per configuration, exact, slower)"
         )
     return 0
+
+
+def _print_move_summary(figures: dict[str, Any], evaluator: MoveEvaluator) -> None:
+    peak, settling = figures["move_peak_error_max_m"], figures["move_settling_max_s"]
+    if peak is not None:
+        print(f"peak error during the move [µm]: max {peak * 1e6:.4g}")
+    tolerance = f"{evaluator.tolerance_m * 1e6:g} µm"
+    if settling is not None:
+        print(f"settling time to {tolerance} after the move [ms]: max {settling * 1e3:.4g}")
+    if figures["move_unsettled_rows"]:
+        print(
+            f"{figures['move_unsettled_rows']} configurations do not settle to {tolerance} "
+            f"within {evaluator.after_s:g} s after the move (move_settling_s NaN)"
+        )
 
 
 def _print_summary(
@@ -256,11 +423,12 @@ def _print_summary(
         f"{summary.seconds:.2f} s, {summary.configs_per_second:,.0f} configurations/s"
     )
     top, mean, p99 = summary.error_norm_max_m, summary.error_norm_mean_m, summary.error_norm_p99_m
+    what = "residual error of the move" if args.method == "move" else "error norm"
     if top is None or mean is None or p99 is None:
-        print("error norm: no finite value")
+        print(f"{what}: no finite value")
     else:
         um = 1e6
-        print(f"error norm [µm]: max {top * um:.4g}, mean {mean * um:.4g}, p99 {p99 * um:.4g}")
+        print(f"{what} [µm]: max {top * um:.4g}, mean {mean * um:.4g}, p99 {p99 * um:.4g}")
         q = ", ".join(
             f"{n}={v:.4g} {u}"
             for n, v, u in zip(space.names, summary.worst_q or [], space.units, strict=True)

@@ -27,17 +27,39 @@ shaped as ``railflex move --shaper`` would shape it at that configuration.
 from __future__ import annotations
 
 import copy
+import math
+import os
 import threading
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import pinocchio as pin
+import pyarrow as pa
 
-from railflex.error.batch import _check_mass, batch_context, effective_kernel
-from railflex.exceptions import ConfigurationError
+from railflex.compliance.spec import ComplianceSpec
+from railflex.error.batch import (
+    NUMPY_BLOCK,
+    _check_mass,
+    batch_context,
+    check_positions,
+    effective_kernel,
+)
+from railflex.error.move import (
+    DEFAULT_AFTER_S,
+    DEFAULT_MOVE_ZETA,
+    DEFAULT_TOLERANCE_M,
+    move_figures,
+    rail_joint,
+)
+from railflex.errormap.evaluator import RobotSource
+from railflex.errormap.physics import ElasticEvaluator
+from railflex.errormap.summary import iter_tables
+from railflex.exceptions import ConfigurationError, ParameterError
 from railflex.methods.damping import Damping, DampingError, OverdampedModeError, damping_ratios
 from railflex.methods.modal import modes_from_scaled, scaled_eigenproblem
+from railflex.methods.profile import MoveProfile, shaped
+from railflex.methods.shaper import SHAPERS, ShaperError, design_shaper
 
 if TYPE_CHECKING:
     from railflex.compliance.elastic_model import ElasticModel
@@ -57,8 +79,6 @@ MOVE_COLUMNS = (
 )
 #: The column the map's summary and plot are about.
 MOVE_ERROR_COLUMN = "move_residual_m"
-#: Default modal damping ratio of a move (issue 12).
-DEFAULT_MOVE_ZETA = 0.02
 
 _LOCAL = threading.local()
 
@@ -86,8 +106,8 @@ def rail_axis(elastic: ElasticModel) -> tuple[int, np.ndarray]:
     """(v index of the rail joint in the augmented model, its unit world axis u (3,)).
 
     Raises:
-        ConfigurationError: The robot has no prismatic rail, or the rail is not at the root of
-            the chain (then not every body rides on it and M_ts is not the sum above).
+        NoRailError: The robot has no prismatic rail at the root of its chain
+            (:func:`railflex.error.move.rail_joint`).
     """
     q_rail = rail_joint(elastic)
     rigid = elastic.robot.model
@@ -106,17 +126,6 @@ def rail_axis(elastic: ElasticModel) -> tuple[int, np.ndarray]:
     return v, axis / np.linalg.norm(axis)
 
 
-def rail_joint(elastic: ElasticModel) -> int:
-    """q index of the rail (the robot's first joint, prismatic) in the rigid model."""
-    rigid = elastic.robot.model
-    if rigid.njoints > 1 and rigid.joints[1].shortname().startswith("JointModelP"):
-        return int(rigid.idx_qs[1])
-    raise ConfigurationError(
-        f"{elastic.robot.name} has no prismatic rail as its first joint; mount it on a rail "
-        "(--rail x|y|z) for a rail move"
-    )
-
-
 def move_modal_data(
     elastic: ElasticModel, positions: np.ndarray, kernel: str = "numpy"
 ) -> MoveModalData:
@@ -133,15 +142,7 @@ def move_modal_data(
         SingularMassMatrixError: Where M_tt(q) is singular (as analyze).
     """
     robot = elastic.robot
-    x = np.asarray(positions, dtype=float)
-    if x.ndim != 2 or x.shape[1] != robot.nv:
-        raise ConfigurationError(
-            f"expected joint positions of shape (N, {robot.nv}) "
-            f"({', '.join(robot.joint_names)}), got {x.shape}"
-        )
-    if not np.all(np.isfinite(x)):
-        bad = int(np.flatnonzero(~np.all(np.isfinite(x), axis=1))[0])
-        raise ConfigurationError(f"joint positions must be finite; row {bad}: {x[bad].tolist()}")
+    x = check_positions(robot, positions)
     k = batch_context(elastic)
     v_rail, u = _rail(elastic)
     if effective_kernel(elastic, kernel) == "numpy":
@@ -244,3 +245,159 @@ def batch_damping_ratios(damping: Damping, omega: np.ndarray) -> np.ndarray:
             "railflex does not model; give --damping ratios in [0, 1) or a smaller Rayleigh "
             "alpha, beta"
         ) from None
+
+
+@dataclass(frozen=True)
+class MoveEvaluator(ElasticEvaluator):
+    """Chunk evaluator of a rail-move map: :data:`MOVE_COLUMNS` per configuration.
+
+    Picklable (sent to worker processes and Dask); each process and thread builds the robot
+    and its elastic model once. Thread-safe: numpy and LAPACK release the GIL.
+
+    Attributes:
+        robot: Where the robot comes from (a name or URDF path is taken as ``RobotSource``).
+        spec: The compliance elements.
+        profile: The rail move (:class:`railflex.methods.profile.MoveProfile`) [m, s].
+        damping: Modal ratios or Rayleigh damping (default zeta = 0.02 for every mode).
+        shaper: ``none``, ``zv``, ``zvd`` or ``ei``: designed per configuration from its own
+            lowest ``shaper_modes`` frequencies [rad/s] and damping ratios.
+        shaper_modes: Modes the shaper is designed for (their shapers convolved), >= 1.
+        ei_tolerance: EI's vibration tolerance V_tol [-].
+        tolerance_m: Settling tolerance on |e| [m].
+        after_s: How long after the move's end residual and settling are looked for [s].
+        kernel: ``numpy`` or ``loop`` (see :func:`move_modal_data`).
+    """
+
+    robot: RobotSource
+    spec: ComplianceSpec
+    profile: MoveProfile
+    damping: Damping = field(default_factory=lambda: Damping.modal(DEFAULT_MOVE_ZETA))
+    shaper: str = "none"
+    shaper_modes: int = 1
+    ei_tolerance: float = 0.05
+    tolerance_m: float = DEFAULT_TOLERANCE_M
+    after_s: float = DEFAULT_AFTER_S
+    kernel: str = "numpy"
+    thread_safe: ClassVar[bool] = True
+    _cache_key: tuple[Any, ...] = field(init=False, repr=False, compare=False, default=())
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.shaper not in SHAPERS:
+            raise ShaperError(
+                f"unknown shaper {self.shaper!r}; choose one of: {', '.join(SHAPERS)}"
+            )
+        if int(self.shaper_modes) != self.shaper_modes or self.shaper_modes < 1:
+            raise ParameterError(
+                f"--shaper-modes {self.shaper_modes!r} must be a whole number >= 1"
+            )
+        if not (math.isfinite(self.tolerance_m) and self.tolerance_m > 0):
+            raise ParameterError(
+                f"--tolerance {self.tolerance_m!r} m must be finite and > 0, e.g. 10e-6"
+            )
+        if not (math.isfinite(self.after_s) and self.after_s > 0):
+            raise ParameterError(f"--after {self.after_s!r} s must be finite and > 0, e.g. 1")
+
+    def columns(self) -> list[tuple[str, pa.DataType]]:
+        return [(name, pa.float64()) for name in MOVE_COLUMNS]
+
+    def fingerprint(self) -> dict[str, Any]:
+        """JSON-able identity of the settings (for resuming a map): robot, spec, the move's
+        profile, damping, shaper, tolerance, after_s and kernel."""
+        state = self.__getstate__()
+        state["robot"] = self.robot.fingerprint()
+        state["spec"] = asdict(self.spec)
+        state["profile"] = _jsonable(asdict(self.profile))
+        state["damping"] = self.damping.to_dict()
+        return state
+
+    def __call__(self, positions: np.ndarray) -> dict[str, np.ndarray]:
+        elastic = self.elastic_model()
+        x = np.asarray(positions, dtype=float)
+        out = {name: np.empty(len(x)) for name in MOVE_COLUMNS}
+        for s in range(0, len(x), NUMPY_BLOCK):
+            block = slice(s, s + NUMPY_BLOCK)
+            data = move_modal_data(elastic, x[block], self.kernel)
+            zeta = batch_damping_ratios(self.damping, data.omega_rad_s)
+            peak, residual, settling = self._figures(data, zeta)
+            for c, axis in enumerate("xyz"):
+                out[f"tool_{axis}_m"][block] = data.tool_m[:, c]
+            out["omega_min_rad_s"][block] = data.omega_rad_s[:, 0]
+            out["move_peak_error_m"][block] = peak
+            out["move_residual_m"][block] = residual
+            out["move_settling_s"][block] = settling
+        return out
+
+    def _figures(
+        self, data: MoveModalData, zeta: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(peak [m], residual [m], settling [s]) per row of the block, by move_figures."""
+        if self.shaper == "none":
+            figures = move_figures(
+                data.omega_rad_s,
+                zeta,
+                data.forcing,
+                data.tool_modes,
+                self.profile,
+                self.tolerance_m,
+                self.after_s,
+            )
+            return figures.peak_error_m, figures.residual_error_m, figures.settling_time_s
+        # Each configuration's own shaper: its frequencies differ, so does its shaped profile.
+        n = len(zeta)
+        peak, residual, settling = np.empty(n), np.empty(n), np.empty(n)
+        m = min(self.shaper_modes, zeta.shape[1])
+        for i in range(n):
+            shaper = design_shaper(
+                self.shaper, data.omega_rad_s[i, :m], zeta[i, :m], self.ei_tolerance
+            )
+            row = slice(i, i + 1)
+            figures = move_figures(
+                data.omega_rad_s[row],
+                zeta[row],
+                data.forcing[row],
+                data.tool_modes[row],
+                shaped(self.profile, shaper),
+                self.tolerance_m,
+                self.after_s,
+            )
+            peak[i] = figures.peak_error_m[0]
+            residual[i] = figures.residual_error_m[0]
+            settling[i] = figures.settling_time_s[0]
+        return peak, residual, settling
+
+
+def _jsonable(value: Any) -> Any:
+    """ndarrays (and tuples) in ``value`` as lists, for a JSON fingerprint."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def move_summary(path: str | os.PathLike[str]) -> dict[str, float | int | None]:
+    """What a finished move map says beside its residual (streamed by row group):
+    ``move_peak_error_max_m`` [m], ``move_settling_max_s`` [s] over the rows that settle
+    (None if none does) and ``move_unsettled_rows`` (NaN settling: not within ``after_s``)."""
+    peak = -math.inf
+    settling = -math.inf
+    unsettled = 0
+    for table in iter_tables(path, ["move_peak_error_m", "move_settling_s"]):
+        p = table["move_peak_error_m"].to_numpy(zero_copy_only=False).astype(float)
+        s = table["move_settling_s"].to_numpy(zero_copy_only=False).astype(float)
+        if np.isfinite(p).any():
+            peak = max(peak, float(np.nanmax(p)))
+        done = np.isfinite(s)
+        unsettled += int((~done).sum())
+        if done.any():
+            settling = max(settling, float(s[done].max()))
+    return {
+        "move_peak_error_max_m": peak if math.isfinite(peak) else None,
+        "move_settling_max_s": settling if math.isfinite(settling) else None,
+        "move_unsettled_rows": unsettled,
+    }
