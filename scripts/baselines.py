@@ -8,10 +8,15 @@
   needs no virtual joints): ``crba``, ``scipy.linalg.eigh(K, M)``, the modal bound, FK at q and
   at q + dtheta. A test holds it to :func:`railflex.analyze` on the equivalent
   :func:`joint_spring_spec`.
-- ``paper_evaluator``, ``modal_evaluator``, ``static_evaluator`` (``--evaluator``) and
-  ``paper_baseline``, ``modal_baseline``, ``static_baseline`` (``--baseline``): plugs taking a
-  :class:`railflex.errormap.RobotSource`, with the default compliance
-  (:func:`railflex.compliance.default_spec`).
+- :func:`move_loop`: the rail move's plain loop (issue 12): per configuration ``pin.crba`` of
+  the augmented model (M_tt and its rail column M_ts), ``scipy.linalg.eigh(K, M_tt)``,
+  f = Phi^T M_ts, the tool Jacobian at q, then the closed-form figures of
+  :func:`railflex.error.move.move_figures` with N = 1. A test holds it to the map's rows.
+- ``paper_evaluator``, ``modal_evaluator``, ``static_evaluator``, ``move_evaluator``
+  (``--evaluator``) and ``paper_baseline``, ``modal_baseline``, ``static_baseline``,
+  ``move_baseline`` (``--baseline``): plugs taking a :class:`railflex.errormap.RobotSource`,
+  with the default compliance (:func:`railflex.compliance.default_spec`; the move: the modal
+  method's, the move :data:`BENCH_MOVE`, modal zeta 0.02).
 
 Importable as ``baselines`` from this folder (the scripts run from it; pytest puts ``scripts``
 on the path through ``pythonpath`` in pyproject.toml).
@@ -33,9 +38,21 @@ from railflex.compliance import (
     InitialConditions,
     default_spec,
 )
+from railflex.error.move import (
+    DEFAULT_AFTER_S,
+    DEFAULT_MOVE_ZETA,
+    DEFAULT_TOLERANCE_M,
+    move_figures,
+)
 from railflex.errormap import PhysicsEvaluator, RobotSource
+from railflex.errormap.move import MoveEvaluator, rail_axis
 from railflex.methods import deviation, initial_sign
+from railflex.methods.damping import Damping, damping_ratios
+from railflex.methods.profile import MoveProfile, parse_move
 from railflex.robot import Robot
+
+#: The rail move of the benchmark plugs: 0.5 m at up to 1 m/s and 5 m/s^2 (issue 12's example).
+BENCH_MOVE = "0.5,1,5"
 
 # -- evaluator and baseline plugs ------------------------------------------------------------
 
@@ -68,6 +85,25 @@ def modal_baseline(source: RobotSource, positions: np.ndarray) -> np.ndarray:
 
 def static_baseline(source: RobotSource, positions: np.ndarray) -> np.ndarray:
     return plain_loop(map_evaluator(source, "static").elastic_model(), positions, "static")
+
+
+def move_evaluator(source: RobotSource) -> MoveEvaluator:
+    """The move map's evaluator of ``source``: the modal method's default compliance,
+    :data:`BENCH_MOVE`, zeta 0.02, tolerance 10 um."""
+    return MoveEvaluator(source, default_spec(source.load(), "modal"), parse_move(BENCH_MOVE))
+
+
+def move_baseline(source: RobotSource, positions: np.ndarray) -> np.ndarray:
+    """:func:`move_loop` with :func:`move_evaluator`'s settings."""
+    evaluator = move_evaluator(source)
+    return move_loop(
+        evaluator.elastic_model(),
+        positions,
+        evaluator.profile,
+        evaluator.damping,
+        evaluator.tolerance_m,
+        evaluator.after_s,
+    )
 
 
 def lean_baseline(source: RobotSource, positions: np.ndarray) -> np.ndarray:
@@ -111,6 +147,59 @@ def plain_loop(elastic: ElasticModel, positions: np.ndarray, method: str) -> np.
         q1[elastic.elastic_q_index] = scale * dtheta
         pin.framesForwardKinematics(model, data, q1)
         out[i] = np.linalg.norm(data.oMf[fid].translation - p0)
+    return out
+
+
+def move_loop(
+    elastic: ElasticModel,
+    positions: np.ndarray,
+    profile: MoveProfile,
+    damping: Damping | None = None,
+    tolerance_m: float = DEFAULT_TOLERANCE_M,
+    after_s: float = DEFAULT_AFTER_S,
+) -> np.ndarray:
+    """The rail move's figures, one configuration at a time: (N, 3) columns peak error [m],
+    residual error [m], settling time [s] (NaN: not within ``after_s``).
+
+    The leanest loop a user writes: per configuration ``pin.crba`` of the augmented model
+    (M_tt, and M_ts its rail column), ``scipy.linalg.eigh(K, M_tt)`` (mass-normalised modes),
+    f = Phi^T M_ts, the tool's LOCAL_WORLD_ALIGNED Jacobian at q, and the closed-form figures of
+    :func:`railflex.error.move.move_figures` with N = 1 (M_tt is the spec's diag(J_e) where it
+    gives the element inertias, as analyze).
+    """
+    model, data, fid = elastic.model, elastic.model.createData(), elastic.tool_frame_id
+    spec = elastic.spec
+    stiffness = np.diag(spec.torsional_stiffness)
+    idx = elastic.elastic_index
+    scale = elastic.coordinate_scale
+    outer = np.outer(scale, scale)
+    given = spec.given_inertia_kg_m2
+    rail, _ = rail_axis(elastic)
+    damping = damping or Damping.modal(DEFAULT_MOVE_ZETA)
+    out = np.empty((len(positions), 3))
+    for i, x in enumerate(positions):
+        q = elastic.embed(elastic.robot.q_from_positions(x))
+        full = pin.crba(model, data, q)
+        mass = np.diag(given) if given is not None else full[np.ix_(idx, idx)] * outer
+        w, phi = scipy.linalg.eigh(stiffness, mass)
+        omega = np.sqrt(w)
+        forcing = phi.T @ (full[idx, rail] * scale)
+        jac = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        tool_modes = (jac[:3, idx] * scale) @ phi
+        figures = move_figures(
+            omega[None],
+            damping_ratios(damping, omega)[None],
+            forcing[None],
+            tool_modes[None],
+            profile,
+            tolerance_m,
+            after_s,
+        )
+        out[i] = (
+            figures.peak_error_m[0],
+            figures.residual_error_m[0],
+            figures.settling_time_s[0],
+        )
     return out
 
 

@@ -154,9 +154,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--robot", default="rail_arm", help="robot name or URDF")
     parser.add_argument(
         "--method",
-        choices=("paper", "modal", "static"),
+        choices=("paper", "modal", "static", "move"),
         default="modal",
-        help="physics of the evaluator and of the plain loop (default modal)",
+        help="physics of the evaluator and of the plain loop (default modal; move: the rail "
+        "move baselines.BENCH_MOVE, whose plain loop is baselines.move_loop)",
     )
     parser.add_argument("--rail", help="mount on a rail along x, y or z")
     parser.add_argument(
@@ -190,10 +191,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--lean-baseline",
         metavar="MODULE:FUNC",
-        default="baselines:lean_baseline",
         help="the second baseline, on the same configurations: the leanest loop a user writes "
         "(rigid 7-joint model, crba, scipy eigh(K, M), FK twice; bundled rail arm only); "
-        "'none' skips it (default baselines:lean_baseline)",
+        "'none' skips it (default baselines:lean_baseline; none for --method move, whose "
+        "plain loop is already the lean one)",
     )
     parser.add_argument(
         "--tracemalloc",
@@ -209,6 +210,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     args.evaluator = args.evaluator or f"baselines:{args.method}_evaluator"
     args.baseline = args.baseline or f"baselines:{args.method}_baseline"
+    if args.lean_baseline is None:
+        args.lean_baseline = "none" if args.method == "move" else "baselines:lean_baseline"
     if args.memory_run:
         print(json.dumps(memory_run(args)))
         return 0
@@ -224,6 +227,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "workers": args.workers,
         "chunk_size": args.chunk_size,
         "evaluator": args.evaluator,
+        "load_average_1_5_15_min": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
     }
 
     positions = SobolSampler(space, args.baseline_samples, seed=1).chunk(0, args.baseline_samples)
@@ -287,6 +291,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         child = subprocess.run(argv, capture_output=True, text=True, check=True)
         results.update(json.loads(child.stdout.strip().splitlines()[-1]))
 
+    if hasattr(os, "getloadavg"):  # the machine is shared: its load at the end, too
+        results["load_average_after_1_5_15_min"] = list(os.getloadavg())
     pipeline = results[f"pipeline_{args.workers}_workers_configs_per_s"]
     results["ratio_vs_plain_loop"] = pipeline / results["plain_loop_configs_per_s"]
     if "lean_loop_configs_per_s" in results:
