@@ -367,11 +367,19 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         assert axes is not None
         title = (
-            f"{robot.name}: residual error of the rail move {args.move}"
+            f"{robot.name}: residual error after the rail move {args.move} [m, m/s, m/s^2"
+            + (", m/s^3]" if args.move.count(",") == 3 else "]")
             if args.method == "move"
             else f"{robot.name}: elastic error ({args.method})"
         )
-        plot_error_map(args.out, args.plot, axes=axes, title=title, error_column=error_column)
+        plot_error_map(
+            args.out,
+            args.plot,
+            axes=axes,
+            title=title,
+            error_column=error_column,
+            quantity="residual error" if args.method == "move" else "error norm",
+        )
     if args.json:
         payload = summary.to_dict()
         payload.update(robot=robot.name, tool_frame=robot.tool_frame, plot=args.plot)

@@ -62,6 +62,7 @@ def plot_error_map(
     error_column: str = ERROR_COLUMN,
     units: Mapping[str, str] | None = None,
     title: str | None = None,
+    quantity: str = "error norm",
 ) -> Path:
     """Draw the heat map, histogram and worst-configuration table of a map into ``png``.
 
@@ -74,6 +75,7 @@ def plot_error_map(
         error_column: The error norm column [m].
         units: Joint units (``rad``/``m``) when the file has none (CSV).
         title: Figure title.
+        quantity: What ``error_column`` is, for the labels (e.g. ``residual error``).
 
     Returns:
         The PNG path.
@@ -128,22 +130,22 @@ def plot_error_map(
     mesh = ax_map.pcolormesh(
         x_edges, y_edges, np.ma.masked_invalid(grid.T), cmap="viridis", shading="flat"
     )
-    fig.colorbar(mesh, ax=ax_map, label="max error norm in bin [µm]")
+    fig.colorbar(mesh, ax=ax_map, label=f"max {quantity} in bin [µm]")
     ax_map.set_xlabel(label_x)
     ax_map.set_ylabel(label_y)
     if cx.startswith("tool_") and cy.startswith("tool_"):
         ax_map.set_aspect("equal", adjustable="box")  # metres on both axes
-    ax_map.set_title("error norm, maximum per bin")
+    ax_map.set_title(f"{quantity}, maximum per bin")
     ax_hist = fig.add_subplot(spec[0, 1])
     ax_hist.stairs(counts, h_edges, fill=True, alpha=0.8)
-    ax_hist.set_xlabel("error norm [µm]")
+    ax_hist.set_xlabel(f"{quantity} [µm]")
     ax_hist.set_ylabel("configurations [count]")
     if counts.max(initial=0) > 0 and counts.max() / max(counts[counts > 0].min(), 1) > 100:
         ax_hist.set_yscale("log")
-    ax_hist.set_title("distribution of the error norm")
+    ax_hist.set_title(f"distribution of the {quantity}")
     ax_table = fig.add_subplot(spec[1, :])
     ax_table.axis("off")
-    header = ["row", "error [µm]", *[f"{j} [{units.get(j, 'rad')}]" for j in joints]]
+    header = ["row", f"{quantity} [µm]", *[f"{j} [{units.get(j, 'rad')}]" for j in joints]]
     cells = []
     err = worst.column(error_column).to_numpy(zero_copy_only=False)
     for i in range(worst.num_rows):
