@@ -125,3 +125,50 @@ def test_joint_columns_come_first(tmp_path, capsys):
     run_json(capsys, *_map(tmp_path, "--move", "0.5,1,5,50"))
     names = pq.read_schema(tmp_path / "m.parquet").names
     assert names[: len(RAIL_ARM_JOINTS)] == RAIL_ARM_JOINTS
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [[], ["--shaper", "zvd", "--shaper-modes", "2"], ["--damping", "0.03", "--tolerance", "3e-6"]],
+)
+def test_map_rows_equal_railflex_move_json(tmp_path, capsys, extra):
+    """Each row of ``railflex map --method move`` equals ``railflex move --json`` at its
+    configuration, 1e-9 relative (the map batches the modal data; railflex move solves one
+    configuration with Pinocchio; both call move_figures)."""
+    argv = [
+        "map",
+        "--method",
+        "move",
+        "--grid",
+        "yaw2=-1:1:2",
+        "pitch1=-0.5:0.5:2",
+        "--hold",
+        "rail=0.3",
+        "pitch2=0.7",
+        "--move",
+        "0.5,1,5",
+        *extra,
+        "--out",
+        str(tmp_path / "m.parquet"),
+        "--workers",
+        "1",
+        "--no-progress",
+    ]
+    run_json(capsys, *argv)
+    table = pq.read_table(tmp_path / "m.parquet")
+    for i in range(table.num_rows):
+        q = ",".join(repr(table[name][i].as_py()) for name in RAIL_ARM_JOINTS)
+        ref = run_json(
+            capsys, "move", "--q", q, "--distance", "0.5", "--vmax", "1", "--amax", "5", *extra
+        )
+        for column, key in (
+            ("move_peak_error_m", "peak_error_m"),
+            ("move_residual_m", "residual_error_m"),
+            ("move_settling_s", "settling_time_s"),
+        ):
+            got, want = table[column][i].as_py(), ref[key]
+            want = np.nan if want is None else want
+            np.testing.assert_allclose(got, want, rtol=1e-9, equal_nan=True, err_msg=column)
+        np.testing.assert_allclose(
+            table["omega_min_rad_s"][i].as_py(), ref["omega_rad_s"][0], rtol=1e-12
+        )
