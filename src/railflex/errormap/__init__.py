@@ -34,6 +34,12 @@ Columns of a map file, in order:
   ``dominant_element``    string   the compliant element that contributes most
   ======================  =======  ====================================================
 
+A rail-move map (:class:`MoveEvaluator`, ``railflex map --method move``) writes instead
+:data:`MOVE_COLUMNS`: ``tool_{x,y,z}_m`` and ``omega_min_rad_s`` as above, then
+``move_peak_error_m`` (largest tool error during the move [m]), ``move_residual_m`` (largest
+after it [m]) and ``move_settling_s`` (time after the move's end until the error stays within
+the tolerance [s]; NaN when it does not within ``after_s``), all float64.
+
 Parquet files carry schema metadata: ``railflex.version``, ``railflex.joint_names`` and
 ``railflex.joint_units`` (JSON), ``railflex.sampler`` (JSON), ``railflex.chunk_size``, and what
 the caller adds (the command line adds ``railflex.run``).
@@ -45,6 +51,7 @@ from railflex.errormap.evaluator import (
     ChunkEvaluator,
     RobotSource,
 )
+from railflex.errormap.move import MOVE_COLUMNS, MoveEvaluator
 from railflex.errormap.physics import PhysicsEvaluator
 from railflex.errormap.plot import plot_error_map
 from railflex.errormap.runner import DEFAULT_CHUNK_SIZE, run_map
@@ -60,6 +67,7 @@ from railflex.errormap.summary import MapSummary, summarize, worst_rows
 
 __all__ = [
     "DEFAULT_CHUNK_SIZE",
+    "MOVE_COLUMNS",
     "PHYSICS_COLUMNS",
     "ChunkEvaluator",
     "FileSampler",
@@ -67,6 +75,7 @@ __all__ = [
     "GridSampler",
     "JointSpace",
     "MapSummary",
+    "MoveEvaluator",
     "PhysicsEvaluator",
     "RobotSource",
     "Sampler",
