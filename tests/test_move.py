@@ -131,10 +131,11 @@ def test_one_mode_residual_vanishes_on_whole_periods(one_mode, which):
 # --- damped modes: solve_ivp -----------------------------------------------------------------
 
 
-def integrate_pieces(rhs, y0, profile: MoveProfile, t_eval, **options):
+def integrate_pieces(rhs, y0, profile: MoveProfile, t_eval, kinematics=False, **options):
     """solve_ivp across the profile's events (a restart at each, where s'' jumps or kinks);
     ``rhs(t, y, accel)`` gets the rail's acceleration [m/s^2] at t, linear within a piece
-    (the slope from two samples of ``profile.acceleration`` inside it)."""
+    (the slope from two samples of ``profile.acceleration`` inside it), or with ``kinematics``
+    the rail's (position, velocity, acceleration)."""
     edges = np.concatenate([profile.event_times_s, [t_eval[-1]]])
     y = np.asarray(y0, float)
     out = np.empty((len(y), t_eval.size))
@@ -145,8 +146,19 @@ def integrate_pieces(rhs, y0, profile: MoveProfile, t_eval, **options):
         slope = (a2 - a1) / (0.5 * (hi - lo))
         a0 = a1 - slope * 0.25 * (hi - lo)
 
-        def piece(t, y, a0=a0, slope=slope, lo=lo):
-            return rhs(t, y, a0 + slope * (t - lo))
+        if kinematics:  # rhs gets (s, s', s'') as floats: the piece's polynomial
+            s0, v0 = float(profile.position(lo)), float(profile.velocity(lo))
+
+            def piece(t, y, a0=a0, slope=slope, lo=lo, s0=s0, v0=v0):
+                tau = t - lo
+                a = a0 + slope * tau
+                v = v0 + a0 * tau + slope * tau**2 / 2
+                return rhs(t, y, (s0 + v0 * tau + a0 * tau**2 / 2 + slope * tau**3 / 6, v, a))
+
+        else:
+
+            def piece(t, y, a0=a0, slope=slope, lo=lo):
+                return rhs(t, y, a0 + slope * (t - lo))
 
         inside = (t_eval >= lo) & (t_eval <= hi)
         sol = solve_ivp(piece, (lo, hi), y, dense_output=True, **options)
@@ -174,16 +186,24 @@ def test_modal_response_against_solve_ivp(profile, zeta):
     np.testing.assert_allclose(eta[:, 0], ref[0], atol=1e-8 * np.abs(ref[0]).max())
 
 
-def test_figures_of_one_damped_mode_against_dense_solve_ivp():
-    omega, f, zeta = 600.0, 0.9, 0.04
-    profile = scurve(0.08, 1.0, 6.0, 400.0)
+@pytest.mark.parametrize(
+    "profile, zeta",
+    # the second one ramps its acceleration all the time (neither amax nor vmax reached), and
+    # damps hard: the quasi-static term 2 zeta jerk / omega^3 shows
+    [(scurve(0.08, 1.0, 6.0, 400.0), 0.04), (scurve(0.002, 1.0, 5.0, 100.0), 0.3)],
+    ids=["scurve", "scurve_ramps_only"],
+)
+def test_figures_of_one_damped_mode_against_dense_solve_ivp(profile, zeta):
+    omega, f = 600.0, 0.9
     v = np.array([[1e-3], [2e-3], [0.0]])  # the tool's image of the mode (3, 1)
 
     def rhs(t, y, accel):
         return [y[1], -2 * zeta * omega * y[1] - omega**2 * y[0] - f * accel]
 
     end, after = profile.move_time_s, 0.3
-    t = np.linspace(0, end + after, 100_001)
+    t = np.unique(
+        np.concatenate([np.linspace(0, end, 30_001), np.linspace(end, end + after, 70_001)])
+    )
     eta = integrate_pieces(rhs, [0.0, 0.0], profile, t, method="DOP853", rtol=1e-11, atol=1e-16)[0]
     e = np.abs(eta) * np.linalg.norm(v)
     during, later = t <= end, t >= end
@@ -192,7 +212,7 @@ def test_figures_of_one_damped_mode_against_dense_solve_ivp():
     fig = move_figures([[omega]], [[zeta]], [[f]], v[None], profile, tolerance, after)
     np.testing.assert_allclose(fig.peak_error_m, [e[during].max()], rtol=1e-6)
     np.testing.assert_allclose(fig.residual_error_m, [e[later].max()], rtol=1e-6)
-    np.testing.assert_allclose(fig.settling_time_s, [last], atol=2 * (t[1] - t[0]))
+    np.testing.assert_allclose(fig.settling_time_s, [last], atol=2 * after / 70_000)
 
 
 def physical_damping_matrix(kind, m_tt, kappa):
@@ -376,3 +396,62 @@ def test_inconsistent_inputs_are_refused():
         move_figures([[1.0]], [[1.0]], [[1.0]], np.zeros((1, 3, 1)), trapezoid(1, 1, 1))
     with pytest.raises(MoveInputError, match="tolerance"):
         move_figures([[1.0]], [[0.0]], [[1.0]], np.zeros((1, 3, 1)), trapezoid(1, 1, 1), 0.0)
+
+
+def test_nonlinear_forward_dynamics_agrees_to_first_order(arm):
+    """The rail move simulated on the whole augmented model (Pinocchio's CRBA and nonlinear
+    effects at every step: the rail prescribed, the arm held, springs K and dampers D on the
+    virtual joints, DOP853) against the closed form: the tool error histories agree to within a
+    gap of the order of the deflections (theta ~ 1e-5 rad), i.e. the closed form's first-order
+    linearisation is all that separates them."""
+    positions = np.array([0.3, 0.4, -0.7, 0.5, -0.9, 0.8, 0.3])
+    profile = trapezoid(0.001, 1.0, 20.0)
+    result = rail_move(arm, positions, profile, Damping.modal(0.02), after_s=0.004)
+    robot, model, data = arm.robot, arm.model, arm.data
+    q0 = robot.q_from_positions(positions)
+    scale = arm.coordinate_scale
+    m_tt = arm.mass_matrix(q0)
+    mode = m_tt @ result.modes  # M Phi
+    d_theta = mode @ np.diag(2 * 0.02 * result.omega_rad_s) @ mode.T
+    k_x = arm.spec.torsional_stiffness / scale**2  # in the virtual joints' coordinates
+    d_x = d_theta / np.outer(scale, scale)
+    e_idx, rail_v = arm.elastic_index, arm.v_index[0]
+    n = e_idx.size
+
+    def state(rail, speed, x, rate):
+        q = q0.copy()
+        q[0] += rail
+        q_aug = arm.embed(q)
+        q_aug[arm.elastic_q_index] = x
+        v_aug = np.zeros(model.nv)
+        v_aug[rail_v] = speed
+        v_aug[e_idx] = rate
+        return q, q_aug, v_aug
+
+    def rhs(t, y, kinematics):
+        rail, speed, accel = kinematics
+        x, rate = y[:n], y[n:]
+        _, q_aug, v_aug = state(rail, speed, x, rate)
+        mass = pin.crba(model, data, q_aug)
+        h = pin.nonLinearEffects(model, data, q_aug, v_aug)
+        force = -k_x * x - d_x @ rate - h[e_idx] - mass[e_idx, rail_v] * accel
+        return np.concatenate([rate, np.linalg.solve(mass[np.ix_(e_idx, e_idx)], force)])
+
+    t = result.times_s
+    saved = model.gravity.linear.copy()
+    model.gravity.linear = np.zeros(3)  # the dynamic error alone (gravity's is static)
+    try:
+        y = integrate_pieces(
+            rhs, np.zeros(2 * n), profile, t, True, method="DOP853", rtol=1e-9, atol=1e-13
+        )
+        error = np.empty((t.size, 3))
+        for i, ti in enumerate(t):
+            q, _, _ = state(float(profile.position(ti)), 0.0, y[:n, i], y[n:, i])
+            error[i] = arm.tool_pose(q, y[:n, i] / scale).translation - arm.tool_pose(q).translation
+    finally:
+        model.gravity.linear = saved
+    peak = np.abs(result.error_m).max()
+    gap = np.abs(error - result.error_m).max() / peak
+    theta = np.abs(result.theta).max()
+    print(f"nonlinear gap {gap:.3g} of the peak {peak:.3g} m, max theta {theta:.3g} rad")
+    assert gap < 50 * theta, (gap, theta)
