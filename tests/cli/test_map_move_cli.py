@@ -88,6 +88,10 @@ def test_resume_refuses_other_move_parameters(tmp_path, capsys, monkeypatch):
         (["--move", "0.5,1,5", "--tolerance", "0"], "--tolerance"),
         (["--move", "0.5,1,5", "--after", "-1"], "--after"),
         (["--move", "0.5,1,5", "--shaper-modes", "0"], "--shaper-modes"),
+        (
+            ["--move", "0.5,1,5", "--shaper", "ei", "--ei-tolerance", "1.5"],
+            "EI vibration tolerance",
+        ),
         (["--move", "0.5,1,5", "--damping", "1.5"], "--damping"),
         (["--move", "0.5,1,5", "--damping", "0.1", "--rayleigh", "1,0"], "not both"),
         (["--move", "0.5,1,5", "--load", "0,0,-10"], "--load applies to --method static"),
@@ -107,6 +111,7 @@ def test_bad_move_input(tmp_path, capsys, extra, match):
         (["--damping", "0.03"], "--damping"),
         (["--tolerance", "5e-6"], "--tolerance"),
         (["--after", "2"], "--after"),
+        (["--ei-tolerance", "0.1"], "--ei-tolerance"),
     ],
 )
 def test_move_options_need_method_move(tmp_path, capsys, extra, named):
@@ -129,7 +134,12 @@ def test_joint_columns_come_first(tmp_path, capsys):
 
 @pytest.mark.parametrize(
     "extra",
-    [[], ["--shaper", "zvd", "--shaper-modes", "2"], ["--damping", "0.03", "--tolerance", "3e-6"]],
+    [
+        [],
+        ["--shaper", "zvd", "--shaper-modes", "2"],
+        ["--shaper", "ei", "--ei-tolerance", "0.1"],
+        ["--damping", "0.03", "--tolerance", "3e-6"],
+    ],
 )
 def test_map_rows_equal_railflex_move_json(tmp_path, capsys, extra):
     """Each row of ``railflex map --method move`` equals ``railflex move --json`` at its

@@ -186,6 +186,13 @@ def _add_move_arguments(parser: argparse.ArgumentParser) -> None:
         help="design the shaper for the lowest N modes, their shapers convolved (default 1)",
     )
     group.add_argument(
+        "--ei-tolerance",
+        type=float,
+        default=0.05,
+        metavar="V",
+        help="EI shaper's residual vibration tolerance in (0, 1) (default 0.05)",
+    )
+    group.add_argument(
         "--tolerance",
         type=float,
         default=DEFAULT_TOLERANCE_M,
@@ -209,6 +216,7 @@ _MOVE_ONLY = {
     "rayleigh": None,
     "shaper": "none",
     "shaper_modes": 1,
+    "ei_tolerance": 0.05,
     "tolerance": DEFAULT_TOLERANCE_M,
     "after": DEFAULT_AFTER_S,
 }
@@ -248,6 +256,7 @@ def _make_move_evaluator(args: argparse.Namespace, robot: Robot) -> MoveEvaluato
         damping=damping,
         shaper=args.shaper,
         shaper_modes=args.shaper_modes,
+        ei_tolerance=args.ei_tolerance,
         tolerance_m=args.tolerance,
         after_s=args.after,
         kernel=args.kernel,
@@ -338,6 +347,7 @@ def run(args: argparse.Namespace) -> int:
             damping=evaluator.damping.to_dict(),
             shaper=args.shaper,
             shaper_modes=args.shaper_modes,
+            ei_tolerance=args.ei_tolerance,
             tolerance_m=args.tolerance,
             after_s=args.after,
         )

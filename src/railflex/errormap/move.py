@@ -297,6 +297,8 @@ class MoveEvaluator(ElasticEvaluator):
             )
         if not (math.isfinite(self.after_s) and self.after_s > 0):
             raise ParameterError(f"--after {self.after_s!r} s must be finite and > 0, e.g. 1")
+        if self.shaper != "none":  # the EI tolerance (and the kind), checked before any work
+            design_shaper(self.shaper, 1.0, 0.0, self.ei_tolerance)
 
     def columns(self) -> list[tuple[str, pa.DataType]]:
         return [(name, pa.float64()) for name in MOVE_COLUMNS]
