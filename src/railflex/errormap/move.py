@@ -30,6 +30,8 @@ import copy
 import math
 import os
 import threading
+import weakref
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -165,30 +167,33 @@ def move_modal_data(
     return MoveModalData(modal.omega_rad_s, forcing, tool_modes, np.ascontiguousarray(tool))
 
 
-def _rail(elastic: ElasticModel) -> tuple[int, np.ndarray]:
-    cache: dict[int, tuple[Any, tuple[int, np.ndarray]]] | None = getattr(_LOCAL, "rails", None)
+def _per_thread(elastic: ElasticModel, kind: str, build: Callable[[], Any]) -> Any:
+    """``build()`` once per thread and elastic model (Pinocchio data is not thread-safe)."""
+    cache: weakref.WeakKeyDictionary[Any, dict[str, Any]] | None = getattr(_LOCAL, "cache", None)
     if cache is None:
-        cache = _LOCAL.rails = {}
-    hit = cache.get(id(elastic))
-    if hit is None or hit[0] is not elastic:
-        hit = cache[id(elastic)] = (elastic, rail_axis(elastic))
-    return hit[1]
+        cache = _LOCAL.cache = weakref.WeakKeyDictionary()
+    entries = cache.setdefault(elastic, {})
+    if kind not in entries:
+        entries[kind] = build()
+    return entries[kind]
+
+
+def _rail(elastic: ElasticModel) -> tuple[int, np.ndarray]:
+    return _per_thread(elastic, "rail", lambda: rail_axis(elastic))
 
 
 def _rail_chain(elastic: ElasticModel, u: np.ndarray) -> Any:
     """The batch context's vectorised chain with its gravity field replaced by u: its
     ``gravity`` output is then sum_b m_b J_com_b^T u = M_ts (scaled as M_tt)."""
-    cache: dict[int, tuple[Any, Any]] | None = getattr(_LOCAL, "chains", None)
-    if cache is None:
-        cache = _LOCAL.chains = {}
-    hit = cache.get(id(elastic))
-    if hit is None or hit[0] is not elastic:
+
+    def build() -> Any:
         base = batch_context(elastic).chain
         assert base is not None  # effective_kernel chose numpy
         chain = copy.copy(base)
         chain.gravity = np.array(u, dtype=float)
-        hit = cache[id(elastic)] = (elastic, chain)
-    return hit[1]
+        return chain
+
+    return _per_thread(elastic, "chain", build)
 
 
 def _loop_terms(
@@ -197,7 +202,8 @@ def _loop_terms(
     """M_tt (N, n_e, n_e), M_ts (N, n_e), J_pos (N, 3, n_e) and the tool (N, 3) by Pinocchio,
     one ``crba`` and one frame Jacobian per configuration."""
     k = batch_context(elastic)
-    model, data, fid = k.model, model_data(elastic), k.tool_frame_id
+    model, fid = k.model, k.tool_frame_id
+    data = _per_thread(elastic, "data", model.createData)
     idx = k.elastic_v_index
     scale = k.coordinate_scale
     q_aug = k.configurations(x)
@@ -215,17 +221,6 @@ def _loop_terms(
         jac[i] = j[:3, idx] * scale
         tool[i] = pin.updateFramePlacement(model, data, fid).translation
     return mass, coupling, jac, tool
-
-
-def model_data(elastic: ElasticModel) -> pin.Data:
-    """Pinocchio data of ``elastic``'s augmented model, one per thread."""
-    cache: dict[int, tuple[Any, pin.Data]] | None = getattr(_LOCAL, "data", None)
-    if cache is None:
-        cache = _LOCAL.data = {}
-    hit = cache.get(id(elastic))
-    if hit is None or hit[0] is not elastic:
-        hit = cache[id(elastic)] = (elastic, elastic.model.createData())
-    return hit[1]
 
 
 def batch_damping_ratios(damping: Damping, omega: np.ndarray) -> np.ndarray:
