@@ -139,6 +139,7 @@ def test_joint_columns_come_first(tmp_path, capsys):
         ["--shaper", "zvd", "--shaper-modes", "2"],
         ["--shaper", "ei", "--ei-tolerance", "0.1"],
         ["--damping", "0.03", "--tolerance", "3e-6"],
+        ["--rayleigh", "20,1e-6", "--after", "0.5"],
     ],
 )
 def test_map_rows_equal_railflex_move_json(tmp_path, capsys, extra):
