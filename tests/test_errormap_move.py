@@ -27,6 +27,7 @@ from railflex.errormap.move import (
     MoveEvaluator,
     batch_damping_ratios,
     move_modal_data,
+    move_summary,
     rail_axis,
 )
 from railflex.errormap.store import parts_dir
@@ -281,3 +282,17 @@ def test_map_rows_equal_rail_move(tmp_path, shaper, tolerance_m, after_s):
         assert np.isnan(values).any()
     elif shaper == "none":
         assert (values == 0).any() and (values > 0).any()
+
+
+def test_move_summary_streams_the_file_s_figures(tmp_path):
+    ev = replace(evaluator(), tolerance_m=1e-6, after_s=0.03)  # some rows do not settle
+    space = JointSpace.from_robot(elastic().robot)
+    out = tmp_path / "m.parquet"
+    run_map(SobolSampler(space, 90, seed=6), ev, out, chunk_size=40, workers=1)
+    table = pq.read_table(out)
+    peak = table["move_peak_error_m"].to_numpy()
+    settling = table["move_settling_s"].to_numpy()
+    got = move_summary(out)
+    assert 0 < got["move_unsettled_rows"] == np.isnan(settling).sum() < len(settling)
+    assert got["move_peak_error_max_m"] == peak.max()
+    assert got["move_settling_max_s"] == np.nanmax(settling)
