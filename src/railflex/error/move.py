@@ -23,11 +23,13 @@ w_step = (-1 + i zeta / sqrt(1 - zeta^2)) / omega^2 and
 w_ramp = 2 zeta / omega^3 - i (2 zeta^2 - 1) / (omega^2 omega_d). After the move the
 quasi-static part is zero and eta_n = Re(Z_n exp(lambda tau)) rings down freely.
 
-The figures (:func:`move_figures`) sample this closed form exactly, at a step of T_1 / 32
-(T_1 = 2 pi / omega_d of the lowest mode), refine the largest sample by golden-section search
-and the settling crossing by bisection, and skip every stretch of time where the decaying
-bound |e| <= |quasi-static| + sum_n |v_n Z_n| exp(-sigma_n tau) shows that it cannot matter.
-No time-stepping anywhere.
+The figures (:func:`move_figures`) sample this closed form exactly, at a step h = T_1 / 32
+(T_1 = 2 pi / omega_d of the lowest mode), and skip every stretch of time where a decaying
+upper bound of |e| (quasi-static part plus the zonotope of the modes' envelopes |v_n Z_n|
+exp(-sigma_n tau)) shows that it cannot matter. Between two samples |e| exceeds the larger by
+at most h^2 / 8 max|e''|, so every sample within that margin of a figure is refined by
+golden-section search of the closed form (the maxima; the settling crossing then by regula
+falsi). No time-stepping anywhere.
 """
 
 from __future__ import annotations
@@ -226,9 +228,17 @@ class _Maximum:
         return cls(np.zeros(n_conf), np.zeros(n_conf), np.full(n_conf, -1))
 
 
-def _scan(sampler: _Sampler, seg: _Segment, index: int, end: float, best: _Maximum) -> None:
+def _scan(
+    sampler: _Sampler,
+    seg: _Segment,
+    index: int,
+    end: float,
+    best: _Maximum,
+    log: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]],
+) -> None:
     """Sample |e| on [0, end) for each configuration while its bound over the rest exceeds
-    its running maximum; update ``best`` in place."""
+    its running maximum; update ``best`` in place, append (segment, rows, tau, values) of each
+    block to ``log``."""
     step = sampler.step
     active = np.arange(step.shape[0])
     start = np.zeros(step.shape[0])
@@ -243,6 +253,7 @@ def _scan(sampler: _Sampler, seg: _Segment, index: int, end: float, best: _Maxim
         values = sampler.block(seg, _view(active, total), tau0)
         tau = tau0[:, None] + step[active, None] * _OFFSETS
         values[tau >= end] = -1.0
+        log.append((index, active, tau, values))
         j = np.argmax(values, axis=1)
         top = values[np.arange(active.size), j]
         better = top > best.value[active]
@@ -253,38 +264,93 @@ def _scan(sampler: _Sampler, seg: _Segment, index: int, end: float, best: _Maxim
         start[active] = tau0 + step[active] * _BLOCK
 
 
+def _local_max(
+    sampler: _Sampler, seg: _Segment, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Golden-section search of the largest |e| on [lo, hi] (M,) per configuration of ``rows``:
+    (value [m], tau [s]), each (M,)."""
+    a = hi - _GOLDEN * (hi - lo)
+    b = lo + _GOLDEN * (hi - lo)
+    f = sampler.at(seg, rows, np.stack([a, b], axis=1))
+    fa, fb = f[:, 0], f[:, 1]
+    for _ in range(_GOLDEN_STEPS):
+        left = fa > fb  # the maximum lies in [lo, b]
+        hi = np.where(left, b, hi)
+        lo = np.where(left, lo, a)
+        a_new = np.where(left, hi - _GOLDEN * (hi - lo), b)
+        b_new = np.where(left, a, lo + _GOLDEN * (hi - lo))
+        fx = sampler.at(seg, rows, np.where(left, a_new, b_new)[:, None])[:, 0]
+        fa, fb = np.where(left, fx, fb), np.where(left, fa, fx)
+        a, b = a_new, b_new
+    return np.maximum(fa, fb), np.where(fa > fb, a, b)
+
+
 def _refine(
-    sampler: _Sampler, segments: list[_Segment], best: _Maximum, limit: float
+    sampler: _Sampler,
+    segments: list[_Segment],
+    best: _Maximum,
+    limit: float,
+    log: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]],
 ) -> np.ndarray:
-    """The maxima refined between samples: golden-section search of the closed form on
-    [tau* - h, tau* + h] within its segment around each sampled maximum tau*; never below the
-    sample."""
+    """The maxima refined between samples by golden-section search of the closed form on
+    [tau - h, tau + h] within the segment: about the best sample, then about every other local
+    maximum of the samples within the curvature margin h^2 / 8 max|e''| of the refined value
+    (between two samples |e| exceeds the larger by at most that); never below the samples."""
     out = best.value.copy()
     for k, seg in enumerate(segments):
         rows = np.flatnonzero((best.segment == k) & (best.value > 0))
-        if not rows.size:
-            continue
-        end = min(seg.duration, limit)
-        lo = np.maximum(best.tau[rows] - sampler.step[rows], 0.0)
-        hi = np.minimum(best.tau[rows] + sampler.step[rows], end)
-        a = hi - _GOLDEN * (hi - lo)
-        b = lo + _GOLDEN * (hi - lo)
-        f = sampler.at(seg, rows, np.stack([a, b], axis=1))
-        fa, fb = f[:, 0], f[:, 1]
-        for _ in range(_GOLDEN_STEPS):
-            left = fa > fb  # the maximum lies in [lo, b]
-            hi = np.where(left, b, hi)
-            lo = np.where(left, lo, a)
-            a_new = np.where(left, hi - _GOLDEN * (hi - lo), b)
-            b_new = np.where(left, a, lo + _GOLDEN * (hi - lo))
-            fx = sampler.at(seg, rows, np.where(left, a_new, b_new)[:, None])[:, 0]
-            fa, fb = np.where(left, fx, fb), np.where(left, fa, fx)
-            a, b = a_new, b_new
-        value = np.maximum(fa, fb)
-        better = value > out[rows]
-        out[rows[better]] = value[better]
-        best.tau[rows[better]] = np.where(fa > fb, a, b)[better]
+        if rows.size:
+            _improve(sampler, seg, rows, best.tau[rows], min(seg.duration, limit), out, best, k)
+    omega2 = np.abs(sampler.lam) ** 2
+    found: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for k, rows, tau, values in log:
+        seg = segments[k]
+        fade = np.exp(-sampler.decay[rows] * tau[:, :1])
+        margin = (
+            sampler.step[rows] ** 2
+            / 8.0
+            * np.sum(seg.amplitude[rows] * omega2[rows] * fade, axis=1)
+        )
+        edge = np.full((rows.size, 1), -np.inf)
+        left = np.concatenate([edge, values[:, :-1]], axis=1)
+        right = np.concatenate([values[:, 1:], edge], axis=1)
+        far = (best.segment[rows] != k)[:, None] | (
+            np.abs(tau - best.tau[rows, None]) > sampler.step[rows, None]
+        )
+        local = (values >= left) & (values >= right) & far & (values > 0)
+        local &= values >= (out[rows] - margin)[:, None]
+        r, c = np.nonzero(local)
+        if r.size:
+            found.setdefault(k, []).append((rows[r], tau[r, c]))
+    for k, pieces in found.items():
+        rows = np.concatenate([p[0] for p in pieces])
+        taus = np.concatenate([p[1] for p in pieces])
+        _improve(sampler, segments[k], rows, taus, min(segments[k].duration, limit), out, best, k)
     return out
+
+
+def _improve(
+    sampler: _Sampler,
+    seg: _Segment,
+    rows: np.ndarray,
+    tau: np.ndarray,
+    end: float,
+    out: np.ndarray,
+    best: _Maximum,
+    index: int,
+) -> None:
+    """Golden-section search about ``tau`` (rows may repeat); raise ``out`` and move ``best``
+    where it finds more."""
+    h = sampler.step[rows]
+    value, where = _local_max(
+        sampler, seg, rows, np.maximum(tau - h, 0.0), np.minimum(tau + h, end)
+    )
+    order = np.argsort(value, kind="stable")  # the largest per row is written last
+    rows, value, where = rows[order], value[order], where[order]
+    better = value > out[rows]
+    out[rows[better]] = value[better]
+    best.tau[rows[better]] = where[better]
+    best.segment[rows[better]] = index
 
 
 def _check_inputs(
@@ -433,14 +499,16 @@ def move_figures(
         for k in range(times.size - 1)
     ]
     peak = _Maximum.empty(n_conf)
+    log: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
     for k, seg in enumerate(segments):
-        _scan(sampler, seg, k, seg.duration, peak)
-    peak_m = _refine(sampler, segments, peak, math.inf)
+        _scan(sampler, seg, k, seg.duration, peak, log)
+    peak_m = _refine(sampler, segments, peak, math.inf, log)
     zero = np.zeros((n_conf, 3))
     free = _Segment(zero, zero, tool_modes, phasors[-1], math.inf)
     residual = _Maximum.empty(n_conf)
-    _scan(sampler, free, 0, after_s, residual)
-    residual_m = _refine(sampler, [free], residual, after_s)
+    log = []
+    _scan(sampler, free, 0, after_s, residual, log)
+    residual_m = _refine(sampler, [free], residual, after_s, log)
     settling = _settling(sampler, free, residual_m, residual.tau, tolerance_m, after_s)
     return MoveFigures(peak_m, residual_m, settling, free.amplitude)
 
@@ -484,24 +552,56 @@ def _settling(
     top = np.minimum(tau + step, after)
     unsure = _envelope(sampler, amplitude, rows, top)[0] >= tolerance
     top[unsure] = after
-    found = np.full(rows.size, np.nan)
+    found = np.full(rows.size, np.nan)  # a time with |e| >= tol
+    after_hit = np.full(rows.size, np.nan)  # a later one, one sample on, with |e| < tol
+    omega2 = np.abs(sampler.lam) ** 2
     active = np.arange(rows.size)
     while active.size:
         r = rows[active]
         low = top[active] - step[active] * (_BLOCK - 1)
-        values = sampler.block(free, r, np.maximum(low, 0.0))
-        tau_s = np.maximum(low, 0.0)[:, None] + step[active, None] * _OFFSETS
+        start = np.maximum(low, 0.0)
+        values = sampler.block(free, r, start)
+        tau_s = start[:, None] + step[active, None] * _OFFSETS
         values[tau_s > top[active, None]] = -1.0
-        hit = values >= tolerance
-        any_hit = hit.any(axis=1)
-        last = _BLOCK - 1 - np.argmax(hit[:, ::-1], axis=1)
-        found[active[any_hit]] = tau_s[any_hit, last[any_hit]]
-        exhausted = ~any_hit & (low <= 0.0)
-        found[active[exhausted]] = res_tau[r[exhausted]]  # only the refined maximum reached it
+        # between two samples |e| exceeds the larger by at most h^2 / 8 max |e''|
+        curvature = np.sum(
+            free.amplitude[r] * omega2[r] * np.exp(-sampler.decay[r] * start[:, None]), axis=1
+        )
+        near = tolerance - step[active] ** 2 / 8.0 * curvature
+        done = np.zeros(active.size, dtype=bool)
+        while True:
+            candidate = (values >= near[:, None]) & ~done[:, None]
+            has = np.flatnonzero(candidate.any(axis=1))
+            if not has.size:
+                break
+            last = _BLOCK - 1 - np.argmax(candidate[has, ::-1], axis=1)
+            tau_c, v_c = tau_s[has, last], values[has, last]
+            sure = v_c >= tolerance
+            peak, where = v_c, tau_c.copy()
+            unsure = np.flatnonzero(~sure)
+            if unsure.size:  # the largest |e| about it decides
+                h = step[active[has[unsure]]]
+                peak[unsure], where[unsure] = _local_max(
+                    sampler,
+                    free,
+                    r[has[unsure]],
+                    np.maximum(tau_c[unsure] - h, 0.0),
+                    tau_c[unsure] + h,
+                )
+            hit = peak >= tolerance
+            rows_hit = has[hit]
+            found[active[rows_hit]] = where[hit]
+            after_hit[active[rows_hit]] = tau_c[hit] + step[active[rows_hit]]
+            done[rows_hit] = True
+            values[has[~hit], last[~hit]] = -1.0  # not reaching the tolerance: drop it
+        exhausted = ~done & (low <= 0.0)
+        # only the refined maximum reached it
+        found[active[exhausted]] = res_tau[r[exhausted]]
+        after_hit[active[exhausted]] = res_tau[r[exhausted]] + step[active[exhausted]]
         top[active] = low - step[active]
-        active = active[~any_hit & ~exhausted]
+        active = active[~done & ~exhausted]
     lo = found
-    hi = found + step
+    hi = after_hit
     f_lo = sampler.at(free, rows, lo[:, None])[:, 0] - tolerance
     f_hi = sampler.at(free, rows, hi[:, None])[:, 0] - tolerance
     for _ in range(12):  # Illinois regula falsi on |e| - tol: f_lo >= 0 > f_hi
