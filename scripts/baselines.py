@@ -44,6 +44,7 @@ from railflex.error.move import (
     DEFAULT_TOLERANCE_M,
     move_figures,
 )
+from railflex.error.move_bounds import move_bounds
 from railflex.errormap import PhysicsEvaluator, RobotSource
 from railflex.errormap.move import MoveEvaluator, rail_axis
 from railflex.methods import deviation, initial_sign
@@ -87,13 +88,21 @@ def static_baseline(source: RobotSource, positions: np.ndarray) -> np.ndarray:
     return plain_loop(map_evaluator(source, "static").elastic_model(), positions, "static")
 
 
-def move_evaluator(source: RobotSource) -> MoveEvaluator:
+def move_evaluator(source: RobotSource, figures: str = "exact") -> MoveEvaluator:
     """The move map's evaluator of ``source``: the modal method's default compliance,
-    :data:`BENCH_MOVE`, zeta 0.02, tolerance 10 um."""
-    return MoveEvaluator(source, default_spec(source.load(), "modal"), parse_move(BENCH_MOVE))
+    :data:`BENCH_MOVE`, zeta 0.02, tolerance 10 um; ``figures`` exact (with the bounds) or
+    bounds only."""
+    return MoveEvaluator(
+        source, default_spec(source.load(), "modal"), parse_move(BENCH_MOVE), figures=figures
+    )
 
 
-def move_baseline(source: RobotSource, positions: np.ndarray) -> np.ndarray:
+def move_bounds_evaluator(source: RobotSource) -> MoveEvaluator:
+    """:func:`move_evaluator` with the closed-form bounds only (``--move-figures bounds``)."""
+    return move_evaluator(source, "bounds")
+
+
+def move_baseline(source: RobotSource, positions: np.ndarray, figures: str = "exact") -> np.ndarray:
     """:func:`move_loop` with :func:`move_evaluator`'s settings."""
     evaluator = move_evaluator(source)
     return move_loop(
@@ -103,7 +112,13 @@ def move_baseline(source: RobotSource, positions: np.ndarray) -> np.ndarray:
         evaluator.damping,
         evaluator.tolerance_m,
         evaluator.after_s,
+        figures,
     )
+
+
+def move_bounds_baseline(source: RobotSource, positions: np.ndarray) -> np.ndarray:
+    """:func:`move_loop` of the bounds (:func:`railflex.error.move_bounds.move_bounds`)."""
+    return move_baseline(source, positions, "bounds")
 
 
 def lean_baseline(source: RobotSource, positions: np.ndarray) -> np.ndarray:
@@ -157,9 +172,11 @@ def move_loop(
     damping: Damping | None = None,
     tolerance_m: float = DEFAULT_TOLERANCE_M,
     after_s: float = DEFAULT_AFTER_S,
+    figures: str = "exact",
 ) -> np.ndarray:
     """The rail move's figures, one configuration at a time: (N, 3) columns peak error [m],
-    residual error [m], settling time [s] (NaN: not within ``after_s``).
+    residual error [m], settling time [s] (NaN: not within ``after_s``); with ``figures``
+    ``bounds`` their closed-form bounds by :func:`railflex.error.move_bounds.move_bounds`.
 
     The leanest loop a user writes: per configuration ``pin.crba`` of the augmented model
     (M_tt, and M_ts its rail column), ``scipy.linalg.eigh(K, M_tt)`` (mass-normalised modes),
@@ -186,7 +203,7 @@ def move_loop(
         forcing = phi.T @ (full[idx, rail] * scale)
         jac = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
         tool_modes = (jac[:3, idx] * scale) @ phi
-        figures = move_figures(
+        inputs = (
             omega[None],
             damping_ratios(damping, omega)[None],
             forcing[None],
@@ -195,11 +212,12 @@ def move_loop(
             tolerance_m,
             after_s,
         )
-        out[i] = (
-            figures.peak_error_m[0],
-            figures.residual_error_m[0],
-            figures.settling_time_s[0],
-        )
+        if figures == "bounds":
+            b = move_bounds(*inputs)
+            out[i] = (b.peak_bound_m[0], b.residual_bound_m[0], b.settling_bound_s[0])
+            continue
+        f = move_figures(*inputs)
+        out[i] = (f.peak_error_m[0], f.residual_error_m[0], f.settling_time_s[0])
     return out
 
 

@@ -154,10 +154,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--robot", default="rail_arm", help="robot name or URDF")
     parser.add_argument(
         "--method",
-        choices=("paper", "modal", "static", "move"),
+        choices=("paper", "modal", "static", "move", "move-bounds"),
         default="modal",
         help="physics of the evaluator and of the plain loop (default modal; move: the rail "
-        "move baselines.BENCH_MOVE, whose plain loop is baselines.move_loop)",
+        "move baselines.BENCH_MOVE, whose plain loop is baselines.move_loop; move-bounds: its "
+        "closed-form bounds only, --move-figures bounds)",
     )
     parser.add_argument("--rail", help="mount on a rail along x, y or z")
     parser.add_argument(
@@ -208,10 +209,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    args.evaluator = args.evaluator or f"baselines:{args.method}_evaluator"
-    args.baseline = args.baseline or f"baselines:{args.method}_baseline"
+    plug = args.method.replace("-", "_")
+    args.evaluator = args.evaluator or f"baselines:{plug}_evaluator"
+    args.baseline = args.baseline or f"baselines:{plug}_baseline"
     if args.lean_baseline is None:
-        args.lean_baseline = "none" if args.method == "move" else "baselines:lean_baseline"
+        moving = args.method.startswith("move")
+        args.lean_baseline = "none" if moving else "baselines:lean_baseline"
     if args.memory_run:
         print(json.dumps(memory_run(args)))
         return 0

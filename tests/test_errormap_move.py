@@ -23,6 +23,7 @@ from railflex import analyze
 from railflex.compliance import ElasticModel, default_spec
 from railflex.errormap import JointSpace, RobotSource, SobolSampler, run_map
 from railflex.errormap.move import (
+    MOVE_BOUND_COLUMNS,
     MOVE_COLUMNS,
     MoveEvaluator,
     batch_damping_ratios,
@@ -31,7 +32,7 @@ from railflex.errormap.move import (
     rail_axis,
 )
 from railflex.errormap.store import parts_dir
-from railflex.exceptions import ConfigurationError, OutputError
+from railflex.exceptions import ConfigurationError, OutputError, ParameterError
 from railflex.methods.damping import Damping, DampingError
 from railflex.methods.profile import parse_move
 from railflex.robot import load_robot
@@ -149,7 +150,7 @@ def evaluator() -> MoveEvaluator:
 
 def test_evaluator_columns_pickle_and_fingerprint():
     ev = evaluator()
-    assert [n for n, _ in ev.columns()] == list(MOVE_COLUMNS)
+    assert [n for n, _ in ev.columns()] == [*MOVE_COLUMNS, *MOVE_BOUND_COLUMNS]
     again = pickle.loads(pickle.dumps(ev))
     assert again.fingerprint() == ev.fingerprint()
     json.dumps(ev.fingerprint())  # JSON-able: the resume key
@@ -193,6 +194,41 @@ def test_plain_loop_baseline_computes_the_map_s_numbers(c, name):
     got, ref = baseline_and_map(17)
     assert np.all(got["move_peak_error_m"] > 0)
     np.testing.assert_allclose(got[name], ref[:, c], rtol=1e-9, atol=0, equal_nan=True)
+
+
+@pytest.mark.parametrize(
+    "c, name",
+    [(0, "move_peak_bound_m"), (1, "move_residual_bound_m"), (2, "move_settling_bound_s")],
+)
+def test_plain_loop_baseline_computes_the_bound_map_s_numbers(c, name):
+    """The bounds-only map (``--move-figures bounds``, what the 150,000/s benchmark runs)
+    against move_loop's per-configuration bounds (pin.crba, scipy eigh, move_bounds with N = 1):
+    1e-9 relative; and its columns equal the exact map's bound columns."""
+    from baselines import move_baseline
+
+    x = positions(60, seed=17)
+    fast = replace(evaluator(), figures="bounds")
+    got = fast(x)
+    assert [n for n, _ in fast.columns()] == [*MOVE_COLUMNS[:4], *MOVE_BOUND_COLUMNS]
+    ref = move_baseline(RobotSource("rail_arm"), x, "bounds")
+    np.testing.assert_allclose(got[name], ref[:, c], rtol=1e-9, atol=0, equal_nan=True)
+    np.testing.assert_array_equal(got[name], evaluator()(x)[name])
+
+
+def test_bound_columns_are_never_below_the_exact_figures():
+    got = evaluator()(positions(60, seed=5))
+    for exact, bound in zip(MOVE_COLUMNS[4:], MOVE_BOUND_COLUMNS, strict=True):
+        finite = np.isfinite(got[exact]) & np.isfinite(got[bound])
+        assert finite.sum() > 30
+        assert np.all(got[bound][finite] >= got[exact][finite] * (1 - 1e-12))
+        # a NaN (unsettled) exact settling time is a NaN bound too
+        if exact == "move_settling_s":
+            assert np.all(np.isnan(got[bound][np.isnan(got[exact])]))
+
+
+def test_unknown_move_figures_is_refused():
+    with pytest.raises(ParameterError, match="--move-figures"):
+        replace(evaluator(), figures="fast")
 
 
 def test_resume_and_refusal_of_other_move_parameters(tmp_path):

@@ -50,6 +50,28 @@ def test_move_map_json_columns_and_plot(tmp_path, capsys):
     assert "residual error of the move [µm]: max" in text
 
 
+def test_bounds_only_map_json_columns_and_text(tmp_path, capsys):
+    argv = _map(tmp_path, "--move", "0.5,1,5", "--move-figures", "bounds")
+    payload = run_json(capsys, *argv)
+    assert payload["error_column"] == "move_residual_bound_m"
+    table = pq.read_table(tmp_path / "m.parquet")
+    assert "move_residual_m" not in table.column_names
+    bound = table["move_residual_bound_m"].to_numpy()
+    np.testing.assert_allclose(payload["error_norm_max_m"], bound.max(), rtol=1e-15)
+    peak = table["move_peak_bound_m"].to_numpy()
+    np.testing.assert_allclose(payload["move_peak_bound_max_m"], peak.max(), rtol=1e-15)
+    exact = _map(tmp_path, "--move", "0.5,1,5", out="exact.parquet")
+    run_json(capsys, *exact)
+    full = pq.read_table(tmp_path / "exact.parquet")
+    np.testing.assert_array_equal(full["move_residual_bound_m"].to_numpy(), bound)
+    assert np.all(bound >= full["move_residual_m"].to_numpy() * (1 - 1e-12))
+    text = run_cli(
+        capsys, *_map(tmp_path, "--move", "0.5,1,5", "--move-figures", "bounds", out="t.parquet")
+    )
+    assert "residual error bound of the move [µm]: max" in text
+    assert "peak error during the move (bound) [µm]: max" in text
+
+
 def test_resume_refuses_other_move_parameters(tmp_path, capsys, monkeypatch):
     """A map killed after its first chunk refuses to resume with another --move, --damping or
     --shaper (the store's key holds the evaluator's fingerprint), and resumes with the same."""
@@ -112,6 +134,7 @@ def test_bad_move_input(tmp_path, capsys, extra, match):
         (["--tolerance", "5e-6"], "--tolerance"),
         (["--after", "2"], "--after"),
         (["--ei-tolerance", "0.1"], "--ei-tolerance"),
+        (["--move-figures", "bounds"], "--move-figures"),
     ],
 )
 def test_move_options_need_method_move(tmp_path, capsys, extra, named):

@@ -51,8 +51,9 @@ from railflex.errormap import (
 )
 from railflex.errormap.compensation import CompensationEvaluator
 from railflex.errormap.move import (
-    MOVE_ERROR_COLUMN,
+    MOVE_FIGURES,
     MoveEvaluator,
+    move_error_column,
     move_summary,
     rail_axis,
 )
@@ -214,6 +215,13 @@ def _add_move_arguments(parser: argparse.ArgumentParser) -> None:
         help="how long after the move's end the residual and settling are looked for [s] "
         f"(default {DEFAULT_AFTER_S:g})",
     )
+    group.add_argument(
+        "--move-figures",
+        choices=MOVE_FIGURES,
+        default="exact",
+        help="exact: the figures of railflex move (sampled closed form) and their closed-form "
+        "upper bounds; bounds: the bounds only, no sampling, some 40x cheaper (default exact)",
+    )
 
 
 #: Options that only --method move takes, with their defaults.
@@ -226,6 +234,7 @@ _MOVE_ONLY = {
     "ei_tolerance": 0.05,
     "tolerance": DEFAULT_TOLERANCE_M,
     "after": DEFAULT_AFTER_S,
+    "move_figures": "exact",
 }
 
 
@@ -267,6 +276,7 @@ def _make_move_evaluator(args: argparse.Namespace, robot: Robot) -> MoveEvaluato
         tolerance_m=args.tolerance,
         after_s=args.after,
         kernel=args.kernel,
+        figures=args.move_figures,
     )
 
 
@@ -361,7 +371,7 @@ def run(args: argparse.Namespace) -> int:
             tolerance_m=args.tolerance,
             after_s=args.after,
         )
-    error_column = MOVE_ERROR_COLUMN if args.method == "move" else ERROR_COLUMN
+    error_column = move_error_column(args.move_figures) if args.method == "move" else ERROR_COLUMN
     try:
         summary = run_map(
             sampler,
@@ -398,7 +408,11 @@ def run(args: argparse.Namespace) -> int:
             axes=axes,
             title=title,
             error_column=error_column,
-            quantity="residual error" if args.method == "move" else "error norm",
+            quantity=(
+                ("residual error bound" if args.move_figures == "bounds" else "residual error")
+                if args.method == "move"
+                else "error norm"
+            ),
         )
     if args.json:
         payload = summary.to_dict()
@@ -406,7 +420,7 @@ def run(args: argparse.Namespace) -> int:
         if kernel is not None:
             payload["kernel"] = kernel
         if move_evaluator is not None:
-            payload.update(move_summary(args.out))
+            payload.update(move_summary(args.out, move_evaluator.figures))
             payload.update(
                 error_column=error_column,
                 move_time_s=move_evaluator.profile.move_time_s,
@@ -420,7 +434,7 @@ def run(args: argparse.Namespace) -> int:
     _print_summary(summary, space, robot, args)
     _print_compensation(args, space)
     if move_evaluator is not None:
-        _print_move_summary(move_summary(args.out), move_evaluator)
+        _print_move_summary(move_summary(args.out, move_evaluator.figures), move_evaluator)
     if kernel is not None and kernel != args.kernel:
         print(
             f"note: the {args.kernel} kernel does not cover this model (beam elements, or "
@@ -431,16 +445,21 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _print_move_summary(figures: dict[str, Any], evaluator: MoveEvaluator) -> None:
-    peak, settling = figures["move_peak_error_max_m"], figures["move_settling_max_s"]
+    bound = evaluator.figures == "bounds"
+    word, note = ("_bound", " (bound)") if bound else ("", "")
+    peak = figures[f"move_peak{word or '_error'}_max_m"]
+    settling = figures[f"move_settling{word}_max_s"]
     if peak is not None:
-        print(f"peak error during the move [µm]: max {peak * 1e6:.4g}")
+        print(f"peak error during the move{note} [µm]: max {peak * 1e6:.4g}")
     tolerance = f"{evaluator.tolerance_m * 1e6:g} µm"
     if settling is not None:
-        print(f"settling time to {tolerance} after the move [ms]: max {settling * 1e3:.4g}")
-    if figures["move_unsettled_rows"]:
+        print(f"settling time to {tolerance} after the move{note} [ms]: max {settling * 1e3:.4g}")
+    unsettled = figures[f"move_unsettled{word}_rows"]
+    if unsettled:
+        column = "move_settling_bound_s" if bound else "move_settling_s"
         print(
-            f"{figures['move_unsettled_rows']} configurations do not settle to {tolerance} "
-            f"within {evaluator.after_s:g} s after the move (move_settling_s NaN)"
+            f"{unsettled} configurations do not settle to {tolerance} "
+            f"within {evaluator.after_s:g} s after the move ({column} NaN)"
         )
 
 
@@ -453,7 +472,8 @@ def _print_summary(
         f"{summary.seconds:.2f} s, {summary.configs_per_second:,.0f} configurations/s"
     )
     top, mean, p99 = summary.error_norm_max_m, summary.error_norm_mean_m, summary.error_norm_p99_m
-    what = "residual error of the move" if args.method == "move" else "error norm"
+    bound = " bound" if args.move_figures == "bounds" else ""
+    what = f"residual error{bound} of the move" if args.method == "move" else "error norm"
     if top is None or mean is None or p99 is None:
         print(f"{what}: no finite value")
     else:

@@ -38,7 +38,9 @@ A rail-move map (:class:`MoveEvaluator`, ``railflex map --method move``) writes 
 :data:`MOVE_COLUMNS`: ``tool_{x,y,z}_m`` and ``omega_min_rad_s`` as above, then
 ``move_peak_error_m`` (largest tool error during the move [m]), ``move_residual_m`` (largest
 after it [m]) and ``move_settling_s`` (time after the move's end until the error stays within
-the tolerance [s]; NaN when it does not within ``after_s``), all float64.
+the tolerance [s]; NaN when it does not within ``after_s``), then their closed-form upper
+bounds ``move_peak_bound_m``, ``move_residual_bound_m``, ``move_settling_bound_s``, all
+float64; with ``figures="bounds"`` (``--move-figures bounds``) the bounds only.
 
 Parquet files carry schema metadata: ``railflex.version``, ``railflex.joint_names`` and
 ``railflex.joint_units`` (JSON), ``railflex.sampler`` (JSON), ``railflex.chunk_size``, and what

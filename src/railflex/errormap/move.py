@@ -54,6 +54,7 @@ from railflex.error.move import (
     move_figures,
     rail_joint,
 )
+from railflex.error.move_bounds import move_bounds
 from railflex.errormap.evaluator import RobotSource
 from railflex.errormap.physics import ElasticEvaluator
 from railflex.errormap.summary import iter_tables
@@ -70,17 +71,30 @@ if TYPE_CHECKING:
 #: lowest natural frequency [rad/s], the peak tool error during the move [m], the residual
 #: error (largest |e| after the move ends) [m], the settling time after the move's end [s]
 #: (NaN: it does not stay within the tolerance within ``after_s``).
-MOVE_COLUMNS = (
-    "tool_x_m",
-    "tool_y_m",
-    "tool_z_m",
-    "omega_min_rad_s",
-    "move_peak_error_m",
-    "move_residual_m",
-    "move_settling_s",
-)
+MOVE_EXACT_COLUMNS = ("move_peak_error_m", "move_residual_m", "move_settling_s")
+#: The closed-form upper bounds of the same figures (:func:`railflex.error.move_bounds.
+#: move_bounds`, no time sampling): peak [m], residual [m], settling [s] (NaN: the envelope is
+#: still above the tolerance at ``after_s``).
+MOVE_BOUND_COLUMNS = ("move_peak_bound_m", "move_residual_bound_m", "move_settling_bound_s")
+#: ``figures`` of :class:`MoveEvaluator`: ``exact`` (sampled figures and the bounds) or
+#: ``bounds`` (the bounds only, some 40 times cheaper).
+MOVE_FIGURES = ("exact", "bounds")
+MOVE_COLUMNS = ("tool_x_m", "tool_y_m", "tool_z_m", "omega_min_rad_s", *MOVE_EXACT_COLUMNS)
 #: The column the map's summary and plot are about.
 MOVE_ERROR_COLUMN = "move_residual_m"
+
+
+def move_columns(figures: str = "exact") -> tuple[str, ...]:
+    """The columns of a move map with ``figures`` (:data:`MOVE_FIGURES`) after the joints."""
+    if figures == "bounds":
+        return MOVE_COLUMNS[:4] + MOVE_BOUND_COLUMNS
+    return MOVE_COLUMNS + MOVE_BOUND_COLUMNS
+
+
+def move_error_column(figures: str = "exact") -> str:
+    """The residual column (exact or bound) a move map's summary and plot are about."""
+    return "move_residual_bound_m" if figures == "bounds" else MOVE_ERROR_COLUMN
+
 
 _LOCAL = threading.local()
 
@@ -261,6 +275,8 @@ class MoveEvaluator(ElasticEvaluator):
         tolerance_m: Settling tolerance on |e| [m].
         after_s: How long after the move's end residual and settling are looked for [s].
         kernel: ``numpy`` or ``loop`` (see :func:`move_modal_data`).
+        figures: ``exact``: the sampled figures of ``railflex move`` and their closed-form
+            bounds; ``bounds``: the bounds only (:data:`MOVE_BOUND_COLUMNS`), no sampling.
     """
 
     robot: RobotSource
@@ -273,6 +289,7 @@ class MoveEvaluator(ElasticEvaluator):
     tolerance_m: float = DEFAULT_TOLERANCE_M
     after_s: float = DEFAULT_AFTER_S
     kernel: str = "numpy"
+    figures: str = "exact"
     thread_safe: ClassVar[bool] = True
     _cache_key: tuple[Any, ...] = field(init=False, repr=False, compare=False, default=())
 
@@ -292,11 +309,15 @@ class MoveEvaluator(ElasticEvaluator):
             )
         if not (math.isfinite(self.after_s) and self.after_s > 0):
             raise ParameterError(f"--after {self.after_s!r} s must be finite and > 0, e.g. 1")
+        if self.figures not in MOVE_FIGURES:
+            raise ParameterError(
+                f"--move-figures {self.figures!r}: choose one of {', '.join(MOVE_FIGURES)}"
+            )
         if self.shaper != "none":  # the EI tolerance (and the kind), checked before any work
             design_shaper(self.shaper, 1.0, 0.0, self.ei_tolerance)
 
     def columns(self) -> list[tuple[str, pa.DataType]]:
-        return [(name, pa.float64()) for name in MOVE_COLUMNS]
+        return [(name, pa.float64()) for name in move_columns(self.figures)]
 
     def fingerprint(self) -> dict[str, Any]:
         """JSON-able identity of the settings (for resuming a map): robot, spec, the move's
@@ -311,57 +332,62 @@ class MoveEvaluator(ElasticEvaluator):
     def __call__(self, positions: np.ndarray) -> dict[str, np.ndarray]:
         elastic = self.elastic_model()
         x = np.asarray(positions, dtype=float)
-        out = {name: np.empty(len(x)) for name in MOVE_COLUMNS}
+        names = move_columns(self.figures)
+        out = {name: np.empty(len(x)) for name in names}
         for s in range(0, len(x), NUMPY_BLOCK):
             block = slice(s, s + NUMPY_BLOCK)
             data = move_modal_data(elastic, x[block], self.kernel)
             zeta = batch_damping_ratios(self.damping, data.omega_rad_s)
-            peak, residual, settling = self._figures(data, zeta)
             for c, axis in enumerate("xyz"):
                 out[f"tool_{axis}_m"][block] = data.tool_m[:, c]
             out["omega_min_rad_s"][block] = data.omega_rad_s[:, 0]
-            out["move_peak_error_m"][block] = peak
-            out["move_residual_m"][block] = residual
-            out["move_settling_s"][block] = settling
+            for name, values in zip(names[4:], self._figures(data, zeta), strict=True):
+                out[name][block] = values
         return out
 
-    def _figures(
-        self, data: MoveModalData, zeta: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(peak [m], residual [m], settling [s]) per row of the block, by move_figures."""
+    def _figures(self, data: MoveModalData, zeta: np.ndarray) -> list[np.ndarray]:
+        """Per row of the block: (peak [m], residual [m], settling [s]) by move_figures unless
+        ``figures`` is ``bounds``, then the same three bounds by move_bounds."""
+        exact = self.figures == "exact"
         if self.shaper == "none":
-            figures = move_figures(
-                data.omega_rad_s,
-                zeta,
-                data.forcing,
-                data.tool_modes,
-                self.profile,
-                self.tolerance_m,
-                self.after_s,
-            )
-            return figures.peak_error_m, figures.residual_error_m, figures.settling_time_s
+            return self._row_figures(data, zeta, slice(None), self.profile, exact)
         # Each configuration's own shaper: its frequencies differ, so does its shaped profile.
         n = len(zeta)
-        peak, residual, settling = np.empty(n), np.empty(n), np.empty(n)
+        columns = [np.empty(n) for _ in range(6 if exact else 3)]
         m = min(self.shaper_modes, zeta.shape[1])
         for i in range(n):
             shaper = design_shaper(
                 self.shaper, data.omega_rad_s[i, :m], zeta[i, :m], self.ei_tolerance
             )
-            row = slice(i, i + 1)
-            figures = move_figures(
-                data.omega_rad_s[row],
-                zeta[row],
-                data.forcing[row],
-                data.tool_modes[row],
-                shaped(self.profile, shaper),
-                self.tolerance_m,
-                self.after_s,
-            )
-            peak[i] = figures.peak_error_m[0]
-            residual[i] = figures.residual_error_m[0]
-            settling[i] = figures.settling_time_s[0]
-        return peak, residual, settling
+            profile = shaped(self.profile, shaper)
+            row = self._row_figures(data, zeta, slice(i, i + 1), profile, exact)
+            for column, value in zip(columns, row, strict=True):
+                column[i] = value[0]
+        return columns
+
+    def _row_figures(
+        self,
+        data: MoveModalData,
+        zeta: np.ndarray,
+        rows: slice,
+        profile: MoveProfile,
+        exact: bool,
+    ) -> list[np.ndarray]:
+        inputs = (
+            data.omega_rad_s[rows],
+            zeta[rows],
+            data.forcing[rows],
+            data.tool_modes[rows],
+            profile,
+            self.tolerance_m,
+            self.after_s,
+        )
+        b = move_bounds(*inputs)
+        bounds = [b.peak_bound_m, b.residual_bound_m, b.settling_bound_s]
+        if not exact:
+            return bounds
+        f = move_figures(*inputs)
+        return [f.peak_error_m, f.residual_error_m, f.settling_time_s, *bounds]
 
 
 def _jsonable(value: Any) -> Any:
@@ -377,24 +403,31 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def move_summary(path: str | os.PathLike[str]) -> dict[str, float | int | None]:
+def move_summary(
+    path: str | os.PathLike[str], figures: str = "exact"
+) -> dict[str, float | int | None]:
     """What a finished move map says beside its residual (streamed by row group):
     ``move_peak_error_max_m`` [m], ``move_settling_max_s`` [s] over the rows that settle
-    (None if none does) and ``move_unsettled_rows`` (NaN settling: not within ``after_s``)."""
+    (None if none does) and ``move_unsettled_rows`` (NaN settling: not within ``after_s``);
+    for ``figures="bounds"`` the same of the bounds, ``move_peak_bound_max_m``,
+    ``move_settling_bound_max_s``, ``move_unsettled_bound_rows``."""
+    bound = figures == "bounds"
+    peak_col, _, settle_col = MOVE_BOUND_COLUMNS if bound else MOVE_EXACT_COLUMNS
     peak = -math.inf
     settling = -math.inf
     unsettled = 0
-    for table in iter_tables(path, ["move_peak_error_m", "move_settling_s"]):
-        p = table["move_peak_error_m"].to_numpy(zero_copy_only=False).astype(float)
-        s = table["move_settling_s"].to_numpy(zero_copy_only=False).astype(float)
+    for table in iter_tables(path, [peak_col, settle_col]):
+        p = table[peak_col].to_numpy(zero_copy_only=False).astype(float)
+        s = table[settle_col].to_numpy(zero_copy_only=False).astype(float)
         if np.isfinite(p).any():
             peak = max(peak, float(np.nanmax(p)))
         done = np.isfinite(s)
         unsettled += int((~done).sum())
         if done.any():
             settling = max(settling, float(s[done].max()))
+    word = "_bound" if bound else ""
     return {
-        "move_peak_error_max_m": peak if math.isfinite(peak) else None,
-        "move_settling_max_s": settling if math.isfinite(settling) else None,
-        "move_unsettled_rows": unsettled,
+        f"move_peak{word or '_error'}_max_m": peak if math.isfinite(peak) else None,
+        f"move_settling{word}_max_s": settling if math.isfinite(settling) else None,
+        f"move_unsettled{word}_rows": unsettled,
     }
