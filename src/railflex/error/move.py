@@ -178,9 +178,12 @@ class _Sampler:
         """|e| at tau (M, K) [s] (any times): shape (M, K) [m]."""
         z = np.exp(self.lam[rows, None, :] * tau[:, :, None])  # (M, K, n)
         p = seg.phasor[rows]
-        e = np.matmul(z.real, p.real.transpose(0, 2, 1)) - np.matmul(
-            z.imag, p.imag.transpose(0, 2, 1)
-        )
+        if tau.shape[1] == 1:  # one time per row: a product and a sum beat M tiny matmuls
+            e = np.sum(p.real * z.real - p.imag * z.imag, axis=2)[:, None, :]
+        else:
+            e = np.matmul(z.real, p.real.transpose(0, 2, 1)) - np.matmul(
+                z.imag, p.imag.transpose(0, 2, 1)
+            )
         e += seg.qs0[rows, None, :] + seg.qs1[rows, None, :] * tau[:, :, None]
         return np.sqrt(np.einsum("mki,mki->mk", e, e))
 
