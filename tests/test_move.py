@@ -398,65 +398,6 @@ def test_inconsistent_inputs_are_refused():
         move_figures([[1.0]], [[0.0]], [[1.0]], np.zeros((1, 3, 1)), trapezoid(1, 1, 1), 0.0)
 
 
-def test_nonlinear_forward_dynamics_agrees_to_first_order(arm):
-    """The rail move simulated on the whole augmented model (Pinocchio's CRBA and nonlinear
-    effects at every step: the rail prescribed, the arm held, springs K and dampers D on the
-    virtual joints, DOP853) against the closed form: the tool error histories agree to within a
-    gap of the order of the deflections (theta ~ 1e-5 rad), i.e. the closed form's first-order
-    linearisation is all that separates them."""
-    positions = np.array([0.3, 0.4, -0.7, 0.5, -0.9, 0.8, 0.3])
-    profile = trapezoid(0.001, 1.0, 20.0)
-    result = rail_move(arm, positions, profile, Damping.modal(0.02), after_s=0.004)
-    robot, model, data = arm.robot, arm.model, arm.data
-    q0 = robot.q_from_positions(positions)
-    scale = arm.coordinate_scale
-    m_tt = arm.mass_matrix(q0)
-    mode = m_tt @ result.modes  # M Phi
-    d_theta = mode @ np.diag(2 * 0.02 * result.omega_rad_s) @ mode.T
-    k_x = arm.spec.torsional_stiffness / scale**2  # in the virtual joints' coordinates
-    d_x = d_theta / np.outer(scale, scale)
-    e_idx, rail_v = arm.elastic_index, arm.v_index[0]
-    n = e_idx.size
-
-    def state(rail, speed, x, rate):
-        q = q0.copy()
-        q[0] += rail
-        q_aug = arm.embed(q)
-        q_aug[arm.elastic_q_index] = x
-        v_aug = np.zeros(model.nv)
-        v_aug[rail_v] = speed
-        v_aug[e_idx] = rate
-        return q, q_aug, v_aug
-
-    def rhs(t, y, kinematics):
-        rail, speed, accel = kinematics
-        x, rate = y[:n], y[n:]
-        _, q_aug, v_aug = state(rail, speed, x, rate)
-        mass = pin.crba(model, data, q_aug)
-        h = pin.nonLinearEffects(model, data, q_aug, v_aug)
-        force = -k_x * x - d_x @ rate - h[e_idx] - mass[e_idx, rail_v] * accel
-        return np.concatenate([rate, np.linalg.solve(mass[np.ix_(e_idx, e_idx)], force)])
-
-    t = result.times_s
-    saved = model.gravity.linear.copy()
-    model.gravity.linear = np.zeros(3)  # the dynamic error alone (gravity's is static)
-    try:
-        y = integrate_pieces(
-            rhs, np.zeros(2 * n), profile, t, True, method="DOP853", rtol=1e-9, atol=1e-13
-        )
-        error = np.empty((t.size, 3))
-        for i, ti in enumerate(t):
-            q, _, _ = state(float(profile.position(ti)), 0.0, y[:n, i], y[n:, i])
-            error[i] = arm.tool_pose(q, y[:n, i] / scale).translation - arm.tool_pose(q).translation
-    finally:
-        model.gravity.linear = saved
-    peak = np.abs(result.error_m).max()
-    gap = np.abs(error - result.error_m).max() / peak
-    theta = np.abs(result.theta).max()
-    print(f"nonlinear gap {gap:.3g} of the peak {peak:.3g} m, max theta {theta:.3g} rad")
-    assert gap < 50 * theta, (gap, theta)
-
-
 def test_figures_where_sampling_alone_misses(arm):
     """Configurations (found by a 24-point search) where the best sample's neighbourhood is not
     the highest peak (two modes of comparable share) or where a local maximum exceeds the

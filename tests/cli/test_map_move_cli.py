@@ -199,6 +199,9 @@ def test_map_rows_equal_railflex_move_json(tmp_path, capsys, extra):
             ("move_peak_error_m", "peak_error_m"),
             ("move_residual_m", "residual_error_m"),
             ("move_settling_s", "settling_time_s"),
+            ("move_peak_bound_m", "peak_bound_m"),
+            ("move_residual_bound_m", "residual_bound_m"),
+            ("move_settling_bound_s", "settling_bound_s"),
         ):
             got, want = table[column][i].as_py(), ref[key]
             want = np.nan if want is None else want

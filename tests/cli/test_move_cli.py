@@ -29,6 +29,8 @@ KEYS = {
     "shaper_band_5pct",
     "mode_residual_m",
 }
+#: A rail move's closed-form bounds besides (a trajectory has none).
+BOUND_KEYS = {"peak_bound_m", "residual_bound_m", "settling_bound_s"}
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +43,7 @@ def library():
 
 def test_json_keys_and_values(capsys, library):
     data = run_json(capsys, *MOVE)
-    assert KEYS <= set(data)
+    assert KEYS | BOUND_KEYS <= set(data)
     assert "unshaped" not in data
     assert data["shaper"] == "none" and data["shaper_delay_s"] == 0.0
     assert data["shaper_band_5pct"] is None
@@ -53,6 +55,10 @@ def test_json_keys_and_values(capsys, library):
     assert data["damping_ratio"] == [0.02] * 7
     assert data["tolerance_m"] == 1e-5
     assert data["settling_time_s"] == library.settling_time_s
+    # the closed-form bounds (what `map --move-figures bounds` gives) hold the figures
+    assert data["peak_bound_m"] >= data["peak_error_m"]
+    assert data["residual_bound_m"] >= data["residual_error_m"]
+    np.testing.assert_allclose(data["peak_bound_m"], library.bounds.peak_bound_m[0], rtol=1e-12)
 
 
 def test_zvd_shaper_cuts_the_residual(capsys):

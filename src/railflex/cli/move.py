@@ -217,6 +217,14 @@ def _print(result: MoveResult, compliance: str, tool: str) -> None:
                 "never" if d["settling_time_s"] is None else f"{d['settling_time_s'] * 1e3:.4g}"
             ),
         ),
+        ("upper bound of the peak [um]", lambda d: f"{d['peak_bound_m'] * 1e6:.4f}"),
+        ("upper bound of the residual [um]", lambda d: f"{d['residual_bound_m'] * 1e6:.4f}"),
+        (
+            "settled for sure after [ms]",
+            lambda d: (
+                "never" if d["settling_bound_s"] is None else f"{d['settling_bound_s'] * 1e3:.4g}"
+            ),
+        ),
     ]
     for label, fmt in lines:
         print("  " + f"{label:<30}" + "".join(f"{fmt(d):>14}" for d in columns))

@@ -49,6 +49,7 @@ from railflex.methods.modal import solve_modes
 from railflex.methods.profile import MoveProfile, shaped
 
 if TYPE_CHECKING:
+    from railflex.error.move_bounds import MoveBounds
     from railflex.methods.shaper import Shaper
 
 #: Default modal damping ratio of a move (measured robot modes: 2-3.6 %).
@@ -725,6 +726,9 @@ class MoveResult:
         tool_modes: v_n = J_pos phi_n, (3, n) [m per unit eta].
         figures: :class:`MoveFigures` of the driven move (N = 1).
         unshaped: The figures of ``base_profile`` when a shaper is given, else None.
+        bounds: Closed-form upper bounds of ``figures``
+            (:class:`railflex.error.move_bounds.MoveBounds`, what a bounds-only map gives).
+        unshaped_bounds: The same of ``unshaped``, or None.
         times_s: Samples of the time series (T,) [s], 0 to T_end + after_s.
         rail_m, rail_velocity_m_s, rail_acceleration_m_s2: The profile at the samples (T,).
         theta: Elastic deviations theta(t), (T, n_e) [rad].
@@ -748,6 +752,8 @@ class MoveResult:
     tool_modes: np.ndarray
     figures: MoveFigures
     unshaped: MoveFigures | None
+    bounds: MoveBounds
+    unshaped_bounds: MoveBounds | None
     times_s: np.ndarray = field(repr=False)
     rail_m: np.ndarray = field(repr=False)
     rail_velocity_m_s: np.ndarray = field(repr=False)
@@ -814,9 +820,11 @@ class MoveResult:
             "shaper_delay_s": 0.0 if self.shaper is None else float(self.shaper.delay_s),
             "shaper_band_5pct": _finite(self.shaper_band_5pct),
         }
-        out.update(figures_dict(self.figures, self.profile.move_time_s))
+        out.update(figures_dict(self.figures, self.profile.move_time_s, bounds=self.bounds))
         if self.unshaped is not None:
-            out["unshaped"] = figures_dict(self.unshaped, self.base_profile.move_time_s)
+            out["unshaped"] = figures_dict(
+                self.unshaped, self.base_profile.move_time_s, bounds=self.unshaped_bounds
+            )
         return out
 
 
@@ -824,17 +832,25 @@ def _finite(value: float | None) -> float | None:
     return None if value is None or not math.isfinite(value) else float(value)
 
 
-def figures_dict(figures: MoveFigures, move_time_s: float, row: int = 0) -> dict[str, Any]:
+def figures_dict(
+    figures: MoveFigures, move_time_s: float, row: int = 0, bounds: MoveBounds | None = None
+) -> dict[str, Any]:
     """One configuration's figures as JSON values: ``move_time_s``, ``peak_error_m``,
     ``residual_error_m``, ``settling_time_s`` (None: not within the window) [s, m] and
-    ``mode_residual_m`` (per mode) [m]."""
-    return {
+    ``mode_residual_m`` (per mode) [m]; with ``bounds`` also ``peak_bound_m``,
+    ``residual_bound_m`` and ``settling_bound_s`` (None: not within the window) [m, s]."""
+    out = {
         "move_time_s": float(move_time_s),
         "peak_error_m": float(figures.peak_error_m[row]),
         "residual_error_m": float(figures.residual_error_m[row]),
         "settling_time_s": _finite(float(figures.settling_time_s[row])),
         "mode_residual_m": figures.mode_residual_m[row].tolist(),
     }
+    if bounds is not None:
+        out["peak_bound_m"] = float(bounds.peak_bound_m[row])
+        out["residual_bound_m"] = float(bounds.residual_bound_m[row])
+        out["settling_bound_s"] = _finite(float(bounds.settling_bound_s[row]))
+    return out
 
 
 def design_move_shaper(
@@ -920,8 +936,12 @@ def rail_move(
     zeta = damping_ratios(damping, omega)
     driven = profile if shaper is None else shaped(profile, shaper)
     one = (omega[None], zeta[None], forcing[None], tool_modes[None])
+    from railflex.error.move_bounds import move_bounds  # it builds on this module
+
     figures = move_figures(*one, driven, tolerance_m, after_s)
     unshaped = None if shaper is None else move_figures(*one, profile, tolerance_m, after_s)
+    bounds = move_bounds(*one, driven, tolerance_m, after_s)
+    unshaped_bounds = None if shaper is None else move_bounds(*one, profile, tolerance_m, after_s)
     omega_d = omega * np.sqrt(1.0 - zeta**2)
     times = series_times(float(omega_d.min()), driven.move_time_s + after_s)
     eta = modal_response(omega, zeta, forcing, driven, times)
@@ -943,6 +963,8 @@ def rail_move(
         tool_modes=tool_modes,
         figures=figures,
         unshaped=unshaped,
+        bounds=bounds,
+        unshaped_bounds=unshaped_bounds,
         times_s=times,
         rail_m=driven.position(times),
         rail_velocity_m_s=driven.velocity(times),
