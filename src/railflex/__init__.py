@@ -8,7 +8,10 @@ The stages, each a subpackage that imports only those before it:
 - :mod:`railflex.methods`: the methods ``paper``, ``modal`` and ``static`` on arrays;
 - :mod:`railflex.error`: the tool's error at one configuration (:func:`analyze`) or many
   (:func:`evaluate_batch`);
+  a rail move in closed form (:func:`rail_move`) or any joint trajectory
+  (:func:`trajectory_response`), compensated commands (:func:`compensate`);
 - consumers: :mod:`railflex.studies`, :mod:`railflex.errormap` (:func:`run_map`),
+  :mod:`railflex.calibration` (:func:`identify`, :func:`plan_experiment`),
   :mod:`railflex.viewer` (imported on its own: it needs meshcat) and :mod:`railflex.cli`.
 
 SI units throughout: [m], [rad], [N], [kg], [s].
@@ -16,6 +19,9 @@ SI units throughout: [m], [rad], [N], [kg], [s].
 
 __version__ = "0.1.0"
 
+from railflex.calibration.identify import identify
+from railflex.calibration.measurements import read_measurements
+from railflex.calibration.plan import plan_experiment
 from railflex.compliance import (
     ComplianceElement,
     ComplianceSpec,
@@ -27,6 +33,9 @@ from railflex.compliance import (
     preset,
 )
 from railflex.error import Analysis, ToolError, analyze, evaluate_batch, tool_error
+from railflex.error.compensation import compensate
+from railflex.error.move import rail_move
+from railflex.error.trajectory import trajectory_response
 from railflex.errormap import (
     FileSampler,
     GridSampler,
@@ -39,6 +48,8 @@ from railflex.errormap import (
 )
 from railflex.exceptions import RailflexError
 from railflex.methods import Damping, ModalSolution, solve_method, solve_modes
+from railflex.methods.profile import scurve, trapezoid
+from railflex.methods.shaper import design_shaper
 from railflex.robot import Robot, load_robot
 from railflex.studies import influence, optimize_radii, sweep
 
@@ -62,16 +73,25 @@ __all__ = [
     "ToolError",
     "analyze",
     "auto_spec",
+    "compensate",
     "default_spec",
+    "design_shaper",
     "evaluate_batch",
+    "identify",
     "influence",
     "load_robot",
     "load_spec_file",
     "optimize_radii",
+    "plan_experiment",
     "preset",
+    "rail_move",
+    "read_measurements",
     "run_map",
+    "scurve",
     "solve_method",
     "solve_modes",
     "sweep",
     "tool_error",
+    "trajectory_response",
+    "trapezoid",
 ]

@@ -473,6 +473,12 @@ def identify(
 ) -> Identification:
     """Identify ``parameters`` from ``measurements`` (see the module docstring).
 
+    Weighted bounded least squares on the compliances (1/k [rad/(N m)] of a joint spring,
+    [m/N] of a prismatic or bending/tensile element, a factor [-] on a multi-DOF row's
+    compliance), then with ``refine`` a fit of the exact model; ``folds``-fold
+    cross-validation seeded by ``seed``. The result reports stiffnesses [N m/rad, N/m],
+    standard errors and 95 % intervals, and the RMS residuals [m].
+
     Raises:
         MeasurementsError: fewer equations than parameters (+1 for sigma without sigma_m), a
             row whose wrench has no effect on any chosen parameter (the row is named).

@@ -164,6 +164,9 @@ def measurements_from_table(table: pa.Table, robot: Robot, where: str) -> Measur
 def read_measurements(path: str | Path, robot: Robot) -> Measurements:
     """Read and check a measurements file (CSV, or Parquet for ``.parquet``) for ``robot``.
 
+    Columns: one per joint [rad, m], the wrench ``fx,fy,fz`` [N] (``mx,my,mz`` [N m]), the
+    displacement ``dx,dy,dz`` [m] (``drx,dry,drz`` [rad]), optionally ``sigma_m`` [m].
+
     Raises:
         MeasurementsError: a missing file, a missing or unknown column, a value that is not a
             finite number, a zero load, a joint outside its limits, sigma_m <= 0; the message
