@@ -176,16 +176,7 @@ def baseline_and_map(seed: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
     [
         (0, "move_peak_error_m"),
         (1, "move_residual_m"),
-        pytest.param(
-            2,
-            "move_settling_s",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="move_figures' settling search: on row 18 inputs that differ by 1e-12 "
-                "give 0.0494467 s against 0.0494522 s (the crossing of |e| sampled at 0.5 us "
-                "is at 0.049452 s); reported to the move helper",
-            ),
-        ),
+        (2, "move_settling_s"),
     ],
 )
 def test_plain_loop_baseline_computes_the_map_s_numbers(c, name):

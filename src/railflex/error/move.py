@@ -604,7 +604,11 @@ def _settling(
         start = np.maximum(low, 0.0)
         values = sampler.block(free, r, start)
         tau_s = start[:, None] + step[active, None] * _OFFSETS
-        values[tau_s > top[active, None]] = -1.0
+        # past the top (where start was clipped to 0); 1e-9 of a step of slack, so that the
+        # sample at the top itself is kept whichever way low + 15 h rounds
+        # past the top (where start was clipped to 0); 1e-9 of a step of slack, so that the
+        # sample at the top itself is kept whichever way low + 15 h rounds
+        values[tau_s > (top[active] + 1e-9 * step[active])[:, None]] = -1.0
         # between two samples |e| exceeds the larger by at most h^2 / 8 max |e''|
         curvature = np.sum(
             free.amplitude[r] * omega2[r] * np.exp(-sampler.decay[r] * start[:, None]), axis=1
