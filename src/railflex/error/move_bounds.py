@@ -98,35 +98,36 @@ def move_bounds(
     forcing = np.asarray(forcing, dtype=float)
     tool_modes = np.asarray(tool_modes, dtype=float)
     check_move_inputs(omega, zeta, forcing, tool_modes, tolerance_m, after_s)
-    parts = [
-        _bounds(
-            omega[rows], zeta[rows], forcing[rows], tool_modes[rows], profile, tolerance_m, after_s
+    n = omega.shape[0]
+    # Equal chunks of at most _CHUNK rows (5,000 rows: 3 x 1,667, not 2,048 + 2,048 + 904).
+    size = -(-n // max(-(-n // _CHUNK), 1)) if n else 1
+    peak = np.empty(n)
+    amplitude = np.empty(omega.shape)
+    for i in range(0, n, size):
+        rows = slice(i, i + size)
+        peak[rows], amplitude[rows] = _peak_and_amplitude(
+            omega[rows], zeta[rows], forcing[rows], tool_modes[rows], profile
         )
-        for rows in (slice(i, i + _CHUNK) for i in range(0, max(omega.shape[0], 1), _CHUNK))
-    ]
-    return MoveBounds(*(np.concatenate([getattr(b, f) for b in parts]) for f in _FIELDS))
+    residual = np.einsum("nk->n", amplitude)
+    # The settling bound works on the rows above the tolerance only: one pass for all rows
+    # (its cost is mostly per numpy call, not per row).
+    settling = _settling_bound(amplitude, zeta * omega, residual, tolerance_m, after_s)
+    return MoveBounds(peak, residual, settling, amplitude)
 
 
-_FIELDS = ("peak_bound_m", "residual_bound_m", "settling_bound_s", "mode_residual_m")
-
-
-def _bounds(
+def _peak_and_amplitude(
     omega: np.ndarray,
     zeta: np.ndarray,
     forcing: np.ndarray,
     tool_modes: np.ndarray,
     profile: MoveProfile,
-    tolerance: float,
-    after: float,
-) -> MoveBounds:
-    """:func:`move_bounds` of one chunk of rows."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Of one chunk of rows: the peak bound (N,) [m] and the free-vibration amplitudes
+    |v_n| |Z_n(T_end)| (N, n) [m]."""
     moduli = phasor_moduli(omega, zeta, forcing, profile)  # (K, N, n)
     speed = np.sqrt(np.einsum("nik,nik->nk", tool_modes, tool_modes))  # |v_n| (N, n)
     peak = _peak_bound(omega, zeta, forcing, tool_modes, profile, moduli[:-1], speed)
-    amplitude = speed * moduli[-1]
-    residual = np.einsum("nk->n", amplitude)
-    settling = _settling_bound(amplitude, zeta * omega, residual, tolerance, after)
-    return MoveBounds(peak, residual, settling, amplitude)
+    return peak, speed * moduli[-1]
 
 
 def phasor_moduli(
@@ -147,10 +148,14 @@ def phasor_moduli(
     times = profile.event_times_s
     rotations: dict[float, tuple[np.ndarray, np.ndarray]] = {}
     out = np.empty((times.size, *omega_rad_s.shape))
-    z_re = np.zeros(omega_rad_s.shape)
-    z_im = np.zeros(omega_rad_s.shape)
+    # The state starts at zero: until the first event that moves it, rotating it gives zero
+    # and adding to it gives the addend (0 + x = x), so those operations are skipped.
+    z_re: np.ndarray | None = None
+    z_im: np.ndarray | None = None
+    shape = omega_rad_s.shape
+    work = (np.empty(shape), np.empty(shape))  # the rotation's products, reused
     for k in range(times.size):
-        if k:
+        if k and z_re is not None and z_im is not None:
             gap = float(times[k] - times[k - 1])
             if gap not in rotations:
                 angle = omega_d * gap
@@ -161,15 +166,28 @@ def phasor_moduli(
                 s *= decay
                 rotations[gap] = (c, s)
             c, s = rotations[gap]
-            z_re, z_im = z_re * c - z_im * s, z_re * s + z_im * c
+            # (z_re c - z_im s, z_re s + z_im c), the same operations without temporaries
+            spare, product = work
+            np.multiply(z_re, c, out=spare)
+            np.multiply(z_im, s, out=product)
+            spare -= product
+            z_re *= s
+            z_im *= c
+            z_im += z_re
+            z_re, work = spare, (z_re, product)
         d, r = float(profile.steps_m_s2[k]), float(profile.ramps_m_s3[k])
-        if d:
-            z_re += d * step_re
-            z_im += d * step_im
-        if r:
-            z_re += r * ramp_re
-            z_im += r * ramp_im
+        for scale, (add_re, add_im) in ((d, (step_re, step_im)), (r, (ramp_re, ramp_im))):
+            if not scale:
+                continue
+            if z_re is None or z_im is None:
+                z_re, z_im = scale * add_re, scale * add_im
+            else:
+                z_re += scale * add_re
+                z_im += scale * add_im
         modulus = out[k]
+        if z_re is None or z_im is None:
+            modulus.fill(0.0)
+            continue
         np.multiply(z_re, z_re, out=modulus)
         modulus += z_im * z_im
         np.sqrt(modulus, out=modulus)
@@ -191,12 +209,17 @@ def _peak_bound(
     accel, slope = accel[:-1], slope[:-1]
     duration = np.diff(profile.event_times_s)
     q_accel = -np.einsum("nik,nk->ni", tool_modes, forcing / omega**2)  # per unit A [m s^2/m]
-    q_jerk = np.einsum("nik,nk->ni", tool_modes, 2.0 * zeta * forcing / omega**3)
-    start = accel[:, None, None] * q_accel + slope[:, None, None] * q_jerk  # (K-1, N, 3)
-    stop = start + (slope * duration)[:, None, None] * q_accel
-    quasi = np.sqrt(
-        np.maximum(np.einsum("kni,kni->kn", start, start), np.einsum("kni,kni->kn", stop, stop))
-    )
+    start = accel[:, None, None] * q_accel  # (K-1, N, 3)
+    if np.any(slope):  # a jerk-limited profile: q_k varies along the segment
+        q_jerk = np.einsum("nik,nk->ni", tool_modes, 2.0 * zeta * forcing / omega**3)
+        start += slope[:, None, None] * q_jerk
+        stop = start + (slope * duration)[:, None, None] * q_accel
+        square = np.maximum(
+            np.einsum("kni,kni->kn", start, start), np.einsum("kni,kni->kn", stop, stop)
+        )
+    else:  # piecewise-constant acceleration: q_k is constant, its two ends are one
+        square = np.einsum("kni,kni->kn", start, start)
+    quasi = np.sqrt(square)
     ring = np.einsum("knm,nm->kn", moduli, speed)  # (K-1, N)
     return np.max(quasi + ring, axis=0)
 
