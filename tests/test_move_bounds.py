@@ -13,8 +13,14 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from railflex.compliance import ElasticModel, preset
-from railflex.error.move import MoveInputError, modal_response, move_figures, move_modal_data
-from railflex.error.move_bounds import move_bounds
+from railflex.error.move import (
+    MoveInputError,
+    modal_phasors,
+    modal_response,
+    move_figures,
+    move_modal_data,
+)
+from railflex.error.move_bounds import move_bounds, phasor_moduli
 from railflex.methods.profile import MoveProfile, scurve, shaped, trapezoid
 from railflex.methods.shaper import design_shaper
 from railflex.robot import load_robot
@@ -230,6 +236,23 @@ def test_settling_bound_is_the_envelope_crossing(name):
     assert np.all(envelope(np.zeros(zero.sum()), zero) <= TOL)
     assert np.all(envelope(np.full(never.sum(), AFTER), never) >= TOL)
     np.testing.assert_allclose(bounds.residual_bound_m, a.sum(axis=1), rtol=1e-15)
+
+
+@pytest.mark.parametrize("name", sorted(PROFILES))
+def test_phasor_moduli_are_those_of_the_complex_recursion(name):
+    """phasor_moduli (real arithmetic, the rotation from tan(angle / 2)) against |Z| of
+    modal_phasors (complex exp), with rotation angles at 0, +-pi/2 and near +-pi as well."""
+    profile = PROFILES[name]
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
+    omega, zeta, forcing, _ = synthetic(rng, 300, 4, "mixed")
+    gap = float(np.diff(profile.event_times_s).max())
+    special = np.array([1e-9, 0.5, 1.0 - 1e-12, 1.0, 1.0 + 1e-12, 1.5, 2.0]) * np.pi / gap
+    omega[: special.size, 0] = special  # undamped rows 0..6 of mode 1: omega_d gap = those
+    zeta[: special.size, 0] = 0.0
+    moduli = phasor_moduli(omega, zeta, forcing, profile)
+    exact = np.abs(modal_phasors(omega, zeta, forcing, profile))
+    scale = np.broadcast_to(exact.max(axis=0), exact.shape)  # per row and mode, all events
+    np.testing.assert_array_less(np.abs(moduli - exact), 1e-12 * scale + 1e-300)
 
 
 def test_a_batch_equals_separate_calls():
