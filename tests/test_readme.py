@@ -27,7 +27,7 @@ def test_quick_start_is_what_ci_runs() -> None:
     assert tests.endswith("python -m pytest -q") and "python -m pytest -q" in ci
 
 
-@pytest.mark.parametrize("command", sorted(set(re.findall(r"^\$ railflex (\w+)", README, re.M))))
+@pytest.mark.parametrize("command", sorted(set(re.findall(r"^\$ railflex ([\w-]+)", README, re.M))))
 def test_every_command_shown_exists(command: str) -> None:
     from railflex.cli import build_parser
 
