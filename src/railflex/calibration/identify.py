@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import optimize
 
 from railflex.calibration.measurements import Measurements, MeasurementsError
 from railflex.calibration.observation import ExactDisplacement, stacked_observations
@@ -377,6 +377,8 @@ def fit(
     wj = jac * w[:, None]
     dof = a.shape[0] - int(keep.sum())
     rss = float(np.sum((residual * w) ** 2))
+    from scipy import stats  # here: importing scipy.stats takes most of a second
+
     if problem.sigma_given:
         sigma2, quantile = 1.0, float(stats.norm.ppf(0.975))
     else:

@@ -25,7 +25,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.stats import qmc
 
 from railflex.calibration.identify import condition_number, identifiable_columns
 from railflex.calibration.observation import observation_matrix
@@ -251,6 +250,8 @@ def plan_experiment(
         )
     robot = elastic.robot
     lower, upper = robot.lower_limits, robot.upper_limits
+    from scipy.stats import qmc  # here: importing scipy.stats takes most of a second
+
     sobol = qmc.Sobol(d=robot.nv, scramble=True, seed=seed)
     drawn = sobol.random_base2(int(np.ceil(np.log2(candidates))))[:candidates]
     positions = qmc.scale(drawn, lower, upper)

@@ -36,12 +36,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import solve_ivp
-from scipy.interpolate import CubicSpline
 
 from railflex.compliance.elastic_model import ElasticModel
 from railflex.error.analysis import inertia_and_mass
@@ -67,6 +65,9 @@ from railflex.methods.modal import (
 )
 from railflex.methods.profile import MoveProfile
 from railflex.robot import Robot
+
+if TYPE_CHECKING:
+    from scipy.interpolate import CubicSpline
 
 #: The sampling rule: at least this many samples per period of each mode that must be resolved
 #: (twice the Nyquist rate: omega dt <= pi / 2).
@@ -119,6 +120,8 @@ class Trajectory:
 
     def spline(self) -> CubicSpline:
         """The C2 cubic spline through the samples, at rest at both ends (clamped)."""
+        from scipy.interpolate import CubicSpline  # here, as solve_ivp: not at start-up
+
         return CubicSpline(self.times_s, self.positions, axis=0, bc_type="clamped")
 
     def motion(self) -> SplineMotion:
@@ -614,6 +617,8 @@ def trajectory_response(
     omega0 = modes0.omega_rad_s
     if isinstance(trajectory, Trajectory):
         check_sampling(trajectory, omega0, resolve_modes)
+
+    from scipy.integrate import solve_ivp  # here: scipy.integrate is not needed at start-up
 
     # the move: from the static equilibrium at q0, the deviation x = theta - theta_s(q0)
     theta0 = elastic.gravity_force(q0) / kappa
