@@ -11,6 +11,7 @@ import numpy as np
 
 from railflex.error.move import MoveResult
 from railflex.exceptions import OutputError
+from railflex.studies.tables import write_columns
 
 #: CSV columns, SI units in the names.
 CSV_COLUMNS = (
@@ -30,9 +31,6 @@ def write_csv(result: MoveResult, path: str | Path) -> Path:
     """One row per sample (:data:`CSV_COLUMNS`): time from the move's start [s], the rail's
     position [m], velocity [m/s] and acceleration [m/s^2], the first-order tool error e_x, e_y,
     e_z and |e| [m] and the norm of the first-order rotation error [rad]."""
-    import pyarrow as pa
-    import pyarrow.csv as pacsv
-
     values = (
         result.times_s,
         result.rail_m,
@@ -44,12 +42,7 @@ def write_csv(result: MoveResult, path: str | Path) -> Path:
         result.error_norm_m,
         np.linalg.norm(result.rotation_error_rad, axis=1),
     )
-    path = Path(path)
-    try:
-        pacsv.write_csv(pa.table(dict(zip(CSV_COLUMNS, values, strict=True))), str(path))
-    except (OSError, pa.ArrowException) as exc:
-        raise OutputError(f"cannot write {path}: {exc}") from exc
-    return path
+    return write_columns(path, dict(zip(CSV_COLUMNS, values, strict=True)))
 
 
 def plot(result: MoveResult, path: str | Path, title: str = "") -> Path:
@@ -58,11 +51,11 @@ def plot(result: MoveResult, path: str | Path, title: str = "") -> Path:
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise OutputError(f"cannot write {path}: the move plot is a PNG; name it FILE.png")
-    from matplotlib.figure import Figure
+    from railflex.studies.plots import _figure, _save
 
     t_ms = result.times_s * 1e3
     end_ms = result.move_time_s * 1e3
-    fig = Figure(figsize=(10, 7), layout="constrained")
+    fig = _figure(10, 7)
     top, bottom = fig.subplots(2, 1, sharex=True)
     top.plot(t_ms, result.rail_velocity_m_s, color="C0", lw=1.2, label="velocity [m/s]")
     top.set_ylabel("velocity [m/s]", color="C0")
@@ -102,8 +95,4 @@ def plot(result: MoveResult, path: str | Path, title: str = "") -> Path:
     bottom.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
-    try:
-        fig.savefig(path, dpi=110)
-    except OSError as exc:
-        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from exc
-    return path
+    return _save(fig, path)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import csv
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,19 @@ def write_csv(path: str | Path, header: Sequence[str], rows: Iterable[Sequence[A
             writer.writerows(rows)
     except OSError as exc:
         raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from exc
+    return path
+
+
+def write_columns(path: str | Path, columns: Mapping[str, Any]) -> Path:
+    """A CSV file of named columns (arrays of one length), through pyarrow."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    path = Path(path)
+    try:
+        pacsv.write_csv(pa.table(dict(columns)), str(path))
+    except (OSError, pa.ArrowException) as exc:
+        raise OutputError(f"cannot write {path}: {exc}") from exc
     return path
 
 

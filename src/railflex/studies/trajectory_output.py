@@ -12,6 +12,7 @@ import numpy as np
 
 from railflex.error.trajectory import TrajectoryResult
 from railflex.exceptions import OutputError
+from railflex.studies.tables import write_columns
 
 
 def csv_columns(result: TrajectoryResult) -> dict[str, np.ndarray]:
@@ -39,15 +40,7 @@ def csv_columns(result: TrajectoryResult) -> dict[str, np.ndarray]:
 
 def write_csv(result: TrajectoryResult, path: str | Path) -> Path:
     """One row per output time (:func:`csv_columns`)."""
-    import pyarrow as pa
-    import pyarrow.csv as pacsv
-
-    path = Path(path)
-    try:
-        pacsv.write_csv(pa.table(csv_columns(result)), str(path))
-    except (OSError, pa.ArrowException) as exc:
-        raise OutputError(f"cannot write {path}: {exc}") from exc
-    return path
+    return write_columns(path, csv_columns(result))
 
 
 def plot(result: TrajectoryResult, path: str | Path, title: str = "") -> Path:

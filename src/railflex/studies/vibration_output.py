@@ -10,14 +10,12 @@ from pathlib import Path
 
 from railflex.error.free_vibration import FreeVibration
 from railflex.exceptions import OutputError
+from railflex.studies.tables import write_columns
 
 
 def write_csv(vibration: FreeVibration, path: str | Path) -> Path:
     """One row per sample: t_s, dtheta_<element>_rad..., error_{x,y,z}_m, error_norm_m, and
     with damping bound_m (the decaying bound of error_norm_m at that time)."""
-    import pyarrow as pa
-    import pyarrow.csv as pacsv
-
     columns = {"t_s": vibration.times_s}
     for i, name in enumerate(vibration.element_names):
         columns[f"dtheta_{name}_rad"] = vibration.dtheta_rad[:, i]
@@ -26,12 +24,7 @@ def write_csv(vibration: FreeVibration, path: str | Path) -> Path:
     columns["error_norm_m"] = vibration.error_norm_m
     if vibration.bound_envelope_m is not None:
         columns["bound_m"] = vibration.bound_envelope_m
-    path = Path(path)
-    try:
-        pacsv.write_csv(pa.table(columns), str(path))
-    except (OSError, pa.ArrowException) as exc:
-        raise OutputError(f"cannot write {path}: {exc}") from exc
-    return path
+    return write_columns(path, columns)
 
 
 def plot(vibration: FreeVibration, path: str | Path, title: str = "") -> Path:
