@@ -11,8 +11,6 @@ from __future__ import annotations
 import base64
 import json
 import re
-import shutil
-import subprocess
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
+from headless_chromium import run_chromium
 
 from railflex.compliance import ElasticModel, preset
 from railflex.exceptions import ConfigurationError, ParameterError
@@ -33,9 +32,6 @@ from railflex.viewer.move_animation import (
     write_move_html,
 )
 
-CHROMIUM = next(
-    (p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None
-)
 #: Frames of the synthetic move, and samples of its series per frame.
 FRAMES, SUB = 41, 4
 DURATION_S, SLOWDOWN, FPS = 0.2, 20.0, 10.0  # 0.2 s * 20 * 10 frames/s = 40 steps
@@ -305,27 +301,13 @@ setTimeout(function () {
 
 def _play(html_path: Path, tmp_path: Path, wait_ms: int) -> dict[str, Any]:
     """Load the page in headless Chromium for ``wait_ms`` of (virtual) time; the probe's JSON."""
-    if CHROMIUM is None:
-        pytest.skip(
-            "headless Chromium is needed to play the page: "
-            "install it with `apt-get install chromium` (Debian/Ubuntu)"
-        )
-    args = [
-        CHROMIUM,
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--enable-unsafe-swiftshader",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--no-first-run",
-        f"--user-data-dir={tmp_path / 'chromium-profile'}",
+    done = run_chromium(
+        html_path,
+        tmp_path / "chromium-profile",
         f"--virtual-time-budget={wait_ms + 2000}",
         "--dump-dom",
-        html_path.resolve().as_uri(),
-    ]
-    done = subprocess.run(args, capture_output=True, text=True, timeout=180)
+        needed_for="play the page",
+    )
     found = re.search(r'<pre id="probe">(.*?)</pre>', done.stdout)
     if found is None:
         pytest.fail(f"the page wrote no probe (exit {done.returncode}): {done.stderr[-2000:]}")

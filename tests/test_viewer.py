@@ -7,7 +7,6 @@ for pixels of the nominal colour and of the ghost colour where the robot should 
 
 from __future__ import annotations
 
-import shutil
 import signal
 import socket
 import subprocess
@@ -19,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from headless_chromium import run_chromium
 from viewer_cases import RAIL_ARM_Q, write_map, zmqserver_children
 
 from railflex.exceptions import (
@@ -37,9 +37,6 @@ from railflex.viewer import (
     exaggerate,
 )
 
-CHROMIUM = next(
-    (p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None
-)
 WIDTH, HEIGHT = 1280, 800
 #: UR5 on an x rail (rail, pan, lift, elbow, wrist 1, 2, 3).
 UR5_Q = np.array([0.4, 0.3, -1.2, 1.4, -1.5, -1.57, 0.0])
@@ -86,31 +83,17 @@ def _offline_view(
 
 def _screenshot(html_path: Path, tmp_path: Path) -> np.ndarray:
     """Render ``html_path`` in headless Chromium; RGB image (HEIGHT, WIDTH, 3) in [0, 1]."""
-    if CHROMIUM is None:
-        pytest.skip(
-            "headless Chromium is needed to render the scene: "
-            "install it with `apt-get install chromium` (Debian/Ubuntu)"
-        )
     from PIL import Image
 
     png = tmp_path / f"{html_path.stem}.png"
     profile = tmp_path / f"chromium-profile-{html_path.stem}"
-    args = [
-        CHROMIUM,
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--enable-unsafe-swiftshader",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--no-first-run",
-        f"--user-data-dir={profile}",
+    done = run_chromium(
+        html_path,
+        profile,
         f"--screenshot={png}",
         f"--window-size={WIDTH},{HEIGHT}",
-        html_path.resolve().as_uri(),
-    ]
-    done = subprocess.run(args, capture_output=True, text=True, timeout=180)
+        needed_for="render the scene",
+    )
     if not png.is_file():
         pytest.fail(f"chromium wrote no screenshot (exit {done.returncode}): {done.stderr[-2000:]}")
     return np.asarray(Image.open(png).convert("RGB"), dtype=float) / 255.0
