@@ -43,10 +43,11 @@ from railflex.error.move import (
     DEFAULT_MOVE_ZETA,
     DEFAULT_TOLERANCE_M,
     move_figures,
+    rail_axis,
 )
 from railflex.error.move_bounds import move_bounds
 from railflex.errormap import PhysicsEvaluator, RobotSource
-from railflex.errormap.move import MoveEvaluator, rail_axis
+from railflex.errormap.move import MoveEvaluator
 from railflex.methods import deviation, initial_sign
 from railflex.methods.damping import Damping, damping_ratios
 from railflex.methods.profile import MoveProfile, parse_move

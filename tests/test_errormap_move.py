@@ -21,6 +21,7 @@ import scipy.linalg
 
 from railflex import analyze
 from railflex.compliance import ElasticModel, default_spec
+from railflex.error.move import rail_axis
 from railflex.errormap import JointSpace, RobotSource, SobolSampler, run_map
 from railflex.errormap.move import (
     MOVE_BOUND_COLUMNS,
@@ -29,7 +30,6 @@ from railflex.errormap.move import (
     batch_damping_ratios,
     move_modal_data,
     move_summary,
-    rail_axis,
 )
 from railflex.errormap.store import parts_dir
 from railflex.exceptions import ConfigurationError, OutputError, ParameterError

@@ -34,7 +34,12 @@ from railflex.cli.common import (
 )
 from railflex.compliance import resolve_spec
 from railflex.error.compensation import check_weights
-from railflex.error.move import DEFAULT_AFTER_S, DEFAULT_MOVE_ZETA, DEFAULT_TOLERANCE_M
+from railflex.error.move import (
+    DEFAULT_AFTER_S,
+    DEFAULT_MOVE_ZETA,
+    DEFAULT_TOLERANCE_M,
+    rail_axis,
+)
 from railflex.errormap import (
     DEFAULT_CHUNK_SIZE,
     ChunkEvaluator,
@@ -55,7 +60,6 @@ from railflex.errormap.move import (
     MoveEvaluator,
     move_error_column,
     move_summary,
-    rail_axis,
 )
 from railflex.errormap.sampling import parse_grid_axis, parse_hold
 from railflex.errormap.store import check_output_path, parts_dir

@@ -682,6 +682,30 @@ def rail_joint(elastic: ElasticModel) -> int:
     )
 
 
+def rail_axis(elastic: ElasticModel) -> tuple[int, np.ndarray]:
+    """(v index of the rail joint in the augmented model, its unit world axis u (3,)).
+
+    Raises:
+        NoRailError: The robot has no prismatic rail at the root of its chain
+            (:func:`rail_joint`).
+    """
+    q_rail = rail_joint(elastic)
+    rigid = elastic.robot.model
+    joint = next(j for j in range(1, rigid.njoints) if int(rigid.idx_qs[j]) == q_rail)
+    model = elastic.model
+    jid = int(model.getJointId(rigid.names[joint]))
+    if int(model.parents[jid]) != 0:
+        raise ConfigurationError(
+            f"the rail joint {rigid.names[joint]!r} is not at the root of the chain: the rail "
+            "move needs every body to ride on the rail; mount the arm on a rail (--rail x|y|z)"
+        )
+    data = model.createData()
+    pin.computeJointJacobians(model, data, pin.neutral(model))
+    v = int(model.idx_vs[jid])
+    axis = np.array(data.J[:3, v], dtype=float)
+    return v, axis / np.linalg.norm(axis)
+
+
 def rail_coupling(elastic: ElasticModel, q: np.ndarray) -> np.ndarray:
     """M_ts, the inertia coupling the elastic coordinates to the rail, shape (n_e,)
     [kg m per rad] (angle units, as M_tt).
@@ -693,17 +717,12 @@ def rail_coupling(elastic: ElasticModel, q: np.ndarray) -> np.ndarray:
     Args:
         q: Pinocchio configuration of the rigid robot (nq,).
     """
-    rail_joint(elastic)
-    rigid = elastic.robot
-    axis_local = rigid.joint_axis(1)
+    _, axis = rail_axis(elastic)
     model, data = elastic.model, elastic.data
     q_aug = elastic.embed(q)
-    pin.forwardKinematics(model, data, q_aug)
-    jid = int(model.getJointId(rigid.model.names[1]))
-    axis = data.oMi[jid].rotation @ axis_local
     saved = model.gravity.linear.copy()
     try:
-        model.gravity.linear = -axis / np.linalg.norm(axis)
+        model.gravity.linear = -axis
         coupling = pin.computeGeneralizedGravity(model, data, q_aug)
     finally:
         model.gravity.linear = saved

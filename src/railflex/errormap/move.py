@@ -52,13 +52,13 @@ from railflex.error.move import (
     DEFAULT_MOVE_ZETA,
     DEFAULT_TOLERANCE_M,
     move_figures,
-    rail_joint,
+    rail_axis,
 )
 from railflex.error.move_bounds import move_bounds
 from railflex.errormap.evaluator import RobotSource
 from railflex.errormap.physics import ElasticEvaluator
 from railflex.errormap.summary import iter_tables
-from railflex.exceptions import ConfigurationError, ParameterError
+from railflex.exceptions import ParameterError
 from railflex.methods.damping import Damping, DampingError, OverdampedModeError, damping_ratios
 from railflex.methods.modal import modes_from_scaled, scaled_eigenproblem
 from railflex.methods.profile import MoveProfile, shaped
@@ -116,30 +116,6 @@ class MoveModalData:
     forcing: np.ndarray
     tool_modes: np.ndarray
     tool_m: np.ndarray
-
-
-def rail_axis(elastic: ElasticModel) -> tuple[int, np.ndarray]:
-    """(v index of the rail joint in the augmented model, its unit world axis u (3,)).
-
-    Raises:
-        NoRailError: The robot has no prismatic rail at the root of its chain
-            (:func:`railflex.error.move.rail_joint`).
-    """
-    q_rail = rail_joint(elastic)
-    rigid = elastic.robot.model
-    joint = next(j for j in range(1, rigid.njoints) if int(rigid.idx_qs[j]) == q_rail)
-    model = elastic.model
-    jid = int(model.getJointId(rigid.names[joint]))
-    if int(model.parents[jid]) != 0:
-        raise ConfigurationError(
-            f"the rail joint {rigid.names[joint]!r} is not at the root of the chain: the rail "
-            "move needs every body to ride on the rail; mount the arm on a rail (--rail x|y|z)"
-        )
-    data = model.createData()
-    pin.computeJointJacobians(model, data, pin.neutral(model))
-    v = int(model.idx_vs[jid])
-    axis = np.array(data.J[:3, v], dtype=float)
-    return v, axis / np.linalg.norm(axis)
 
 
 def move_modal_data(
