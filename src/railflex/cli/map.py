@@ -60,6 +60,7 @@ from railflex.errormap.move import (
     MoveEvaluator,
     move_error_column,
     move_summary,
+    move_summary_keys,
 )
 from railflex.errormap.sampling import parse_grid_axis, parse_hold
 from railflex.errormap.store import check_output_path, parts_dir
@@ -450,15 +451,15 @@ def run(args: argparse.Namespace) -> int:
 
 def _print_move_summary(figures: dict[str, Any], evaluator: MoveEvaluator) -> None:
     bound = evaluator.figures == "bounds"
-    word, note = ("_bound", " (bound)") if bound else ("", "")
-    peak = figures[f"move_peak{word or '_error'}_max_m"]
-    settling = figures[f"move_settling{word}_max_s"]
+    note = " (bound)" if bound else ""
+    peak_key, settling_key, unsettled_key = move_summary_keys(evaluator.figures)
+    peak, settling = figures[peak_key], figures[settling_key]
     if peak is not None:
         print(f"peak error during the move{note} [µm]: max {peak * 1e6:.4g}")
     tolerance = f"{evaluator.tolerance_m * 1e6:g} µm"
     if settling is not None:
         print(f"settling time to {tolerance} after the move{note} [ms]: max {settling * 1e3:.4g}")
-    unsettled = figures[f"move_unsettled{word}_rows"]
+    unsettled = figures[unsettled_key]
     if unsettled:
         column = "move_settling_bound_s" if bound else "move_settling_s"
         print(

@@ -379,6 +379,14 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def move_summary_keys(figures: str = "exact") -> tuple[str, str, str]:
+    """The keys of :func:`move_summary` for ``figures``: (largest peak [m], largest settling
+    time [s], count of unsettled rows)."""
+    if figures == "bounds":
+        return "move_peak_bound_max_m", "move_settling_bound_max_s", "move_unsettled_bound_rows"
+    return "move_peak_error_max_m", "move_settling_max_s", "move_unsettled_rows"
+
+
 def move_summary(
     path: str | os.PathLike[str], figures: str = "exact"
 ) -> dict[str, float | int | None]:
@@ -401,9 +409,9 @@ def move_summary(
         unsettled += int((~done).sum())
         if done.any():
             settling = max(settling, float(s[done].max()))
-    word = "_bound" if bound else ""
+    peak_key, settling_key, unsettled_key = move_summary_keys(figures)
     return {
-        f"move_peak{word or '_error'}_max_m": peak if math.isfinite(peak) else None,
-        f"move_settling{word}_max_s": settling if math.isfinite(settling) else None,
-        f"move_unsettled{word}_rows": unsettled,
+        peak_key: peak if math.isfinite(peak) else None,
+        settling_key: settling if math.isfinite(settling) else None,
+        unsettled_key: unsettled,
     }
