@@ -24,12 +24,12 @@ from railflex.error.move import (
     DEFAULT_MOVE_ZETA,
     DEFAULT_TOLERANCE_M,
     MoveResult,
+    ShaperDesign,
     design_move_shaper,
-    move_modal_data,
     rail_move,
 )
 from railflex.exceptions import RailflexError
-from railflex.methods.damping import Damping, damping_ratios
+from railflex.methods.damping import Damping
 from railflex.methods.profile import MoveProfile, scurve, trapezoid
 from railflex.methods.shaper import SHAPERS, sensitivity_curve
 
@@ -149,13 +149,8 @@ def run(args: argparse.Namespace) -> int:
     positions = parse_positions(args.q, robot)
     elastic = elastic_from_args(args, robot)
     shaper = None
-    if args.shaper != "none" or args.shaper_plot is not None:
-        omega = move_modal_data(elastic, positions)[0]
-        zeta = damping_ratios(damping, omega)
-        if args.shaper != "none":
-            shaper = design_move_shaper(
-                args.shaper, omega, zeta, args.shaper_modes, args.ei_tolerance
-            )
+    if args.shaper != "none":
+        shaper = ShaperDesign(args.shaper, args.shaper_modes, args.ei_tolerance)
     result = rail_move(elastic, positions, profile, damping, args.tolerance, args.after, shaper)
     notes = _write_outputs(args, result)
     if args.json:

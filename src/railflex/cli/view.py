@@ -320,16 +320,13 @@ def _move_view(
 ) -> tuple[SceneView, Callable[[Path], Path]]:
     """The rail move on the robot and its ghost, and how to write its page; printed."""
     from railflex import viewer
-    from railflex.error.move import design_move_shaper, move_modal_data, rail_joint, rail_move
-    from railflex.methods.damping import damping_ratios
+    from railflex.error.move import ShaperDesign, rail_joint, rail_move
     from railflex.viewer.move_animation import move_frames, move_scene, write_move_html
 
     robot = elastic.robot
     shaper = None
     if options.shaper != "none":
-        omega = move_modal_data(elastic, positions)[0]
-        zeta = damping_ratios(options.damping, omega)
-        shaper = design_move_shaper(options.shaper, omega, zeta, options.shaper_modes)
+        shaper = ShaperDesign(options.shaper, options.shaper_modes)
     move = rail_move(
         elastic, positions, options.profile, options.damping, after_s=options.after_s, shaper=shaper
     )
@@ -349,7 +346,9 @@ def _move_view(
     view = move_scene(nominal, elastic, robot.tool_frame, frames, open_server=open_server)
     f1_hz = float(move.omega_rad_s[0]) / (2 * np.pi)
     shaped = (
-        "" if shaper is None else f", shaped by {options.shaper} (+{shaper.delay_s * 1e3:.3g} ms)"
+        ""
+        if move.shaper is None
+        else f", shaped by {options.shaper} (+{move.shaper.delay_s * 1e3:.3g} ms)"
     )
     settling = move.settling_time_s
     if not np.isfinite(settling):

@@ -896,6 +896,22 @@ def design_move_shaper(
     )
 
 
+@dataclass(frozen=True)
+class ShaperDesign:
+    """A shaper to design from the model at the move's own configuration: ``kind`` (``zv``,
+    ``zvd``, ``ei``) on the lowest ``modes`` modes, EI at vibration tolerance ``ei_tolerance``
+    [-] (:func:`design_move_shaper`); :func:`rail_move` designs it from the frequencies
+    [rad/s] and damping ratios it solves for."""
+
+    kind: str
+    modes: int = 1
+    ei_tolerance: float = 0.05
+
+    def design(self, omega_rad_s: np.ndarray, zeta: np.ndarray) -> Shaper:
+        """The shaper for modes ``omega_rad_s`` (n,) [rad/s] with ratios ``zeta`` (n,)."""
+        return design_move_shaper(self.kind, omega_rad_s, zeta, self.modes, self.ei_tolerance)
+
+
 def move_modal_data(
     elastic: ElasticModel, positions: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -934,7 +950,7 @@ def rail_move(
     damping: Damping,
     tolerance_m: float = DEFAULT_TOLERANCE_M,
     after_s: float = DEFAULT_AFTER_S,
-    shaper: Shaper | None = None,
+    shaper: Shaper | ShaperDesign | None = None,
 ) -> MoveResult:
     """The rail move at one configuration (module docstring).
 
@@ -946,8 +962,9 @@ def rail_move(
             ``Damping.modal(DEFAULT_MOVE_ZETA)`` is the command's default).
         tolerance_m: Settling tolerance [m].
         after_s: Window after the move's end [s].
-        shaper: An input shaper (:class:`railflex.methods.shaper.Shaper`): the profile is
-            convolved with its impulses first; the unshaped figures are kept beside.
+        shaper: An input shaper (:class:`railflex.methods.shaper.Shaper`), or a
+            :class:`ShaperDesign` to design one from this configuration's modes: the profile
+            is convolved with its impulses first; the unshaped figures are kept beside.
 
     Raises:
         NoRailError: No prismatic rail at the root.
@@ -957,6 +974,8 @@ def rail_move(
     positions = np.asarray(q, dtype=float)
     omega, modes, coupling, forcing, tool_modes, jac = move_modal_data(elastic, positions)
     zeta = damping_ratios(damping, omega)
+    if isinstance(shaper, ShaperDesign):
+        shaper = shaper.design(omega, zeta)
     driven = profile if shaper is None else shaped(profile, shaper)
     one = (omega[None], zeta[None], forcing[None], tool_modes[None])
     from railflex.error.move_bounds import move_bounds  # it builds on this module

@@ -51,6 +51,7 @@ from railflex.error.move import (
     DEFAULT_AFTER_S,
     DEFAULT_MOVE_ZETA,
     DEFAULT_TOLERANCE_M,
+    design_move_shaper,
     move_figures,
     rail_axis,
 )
@@ -332,8 +333,8 @@ class MoveEvaluator(ElasticEvaluator):
         columns = [np.empty(n) for _ in range(6 if exact else 3)]
         m = min(self.shaper_modes, zeta.shape[1])
         for i in range(n):
-            shaper = design_shaper(
-                self.shaper, data.omega_rad_s[i, :m], zeta[i, :m], self.ei_tolerance
+            shaper = design_move_shaper(
+                self.shaper, data.omega_rad_s[i], zeta[i], m, self.ei_tolerance
             )
             profile = shaped(self.profile, shaper)
             row = self._row_figures(data, zeta, slice(i, i + 1), profile, exact)
